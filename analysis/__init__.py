@@ -1,0 +1,1 @@
+"""Offline analyses of the handover (paper 000) and haptic-response (paper 001) studies."""

@@ -1,0 +1,5 @@
+# Foxglove schema foxglove_msgs/msg/Color: RGBA colour, components in [0, 1].
+float64 r
+float64 g
+float64 b
+float64 a

@@ -1,0 +1,10 @@
+# gazelog dataset format v1: event stream (point or interval event (annotation, notification)).
+# A point or interval event (annotation, notification, hotkey); ``payload_json`` holds extras.
+# header.stamp is the synchronised time (ns since the Unix epoch); header.frame_id is the stream's frame.
+std_msgs/Header header
+# The sample's time on the device's own clock, in ns.
+int64 t_device_ns
+int64 duration_ns  # [ns]
+string category
+string label
+string payload_json

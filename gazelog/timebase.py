@@ -1,0 +1,110 @@
+"""Integer-nanosecond time.
+
+gazelog keeps every time as ``int64`` nanoseconds; device clocks in float seconds are
+converted once, at the edge, with :func:`seconds_to_ns`. Windows of time are half-open
+``[start_ns, stop_ns)`` ranges, as in rosbags and the MCAP readers.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from gazelog.errors import InvalidDataError
+
+NS_PER_S = 1_000_000_000
+NS_PER_MS = 1_000_000
+
+IntArray = npt.NDArray[np.int64]
+
+
+class TimeWindow(NamedTuple):
+    """A half-open window ``[start_ns, stop_ns)``."""
+
+    start_ns: int
+    stop_ns: int
+
+    @property
+    def duration_ns(self) -> int:
+        return self.stop_ns - self.start_ns
+
+    def contains(self, t_ns: int) -> bool:
+        return self.start_ns <= t_ns < self.stop_ns
+
+    def mask(self, t_ns: IntArray) -> npt.NDArray[np.bool_]:
+        """Boolean mask of the times inside the window."""
+        return (t_ns >= self.start_ns) & (t_ns < self.stop_ns)
+
+
+def seconds_to_ns(seconds: npt.ArrayLike) -> IntArray:
+    """Float seconds to int64 nanoseconds, rounded to the nearest nanosecond.
+
+    A float64 second count near the Unix epoch today has about 0.2 µs resolution, so
+    rounding (not truncation) keeps round trips stable.
+    """
+    arr = np.asarray(seconds, dtype=np.float64)
+    if not np.all(np.isfinite(arr)):
+        raise InvalidDataError("time in seconds", found="NaN or infinite values", expected="finite")
+    return np.rint(arr * NS_PER_S).astype(np.int64)
+
+
+def ns_to_seconds(t_ns: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """int64 nanoseconds to float64 seconds (for display and fitting, never for storage)."""
+    return np.asarray(t_ns, dtype=np.int64).astype(np.float64) / NS_PER_S
+
+
+def period_ns(rate_hz: float) -> int:
+    """The sampling period of ``rate_hz`` in whole nanoseconds."""
+    if not rate_hz > 0:
+        raise InvalidDataError("rate_hz", found=rate_hz, expected="a positive rate")
+    return round(NS_PER_S / rate_hz)
+
+
+def clock_ticks(window: TimeWindow, rate_hz: float) -> IntArray:
+    """Times ``start + k * period`` inside the window, computed without float drift."""
+    k = np.arange((window.duration_ns * rate_hz) // NS_PER_S + 1, dtype=np.int64)
+    ticks = window.start_ns + (k * NS_PER_S / rate_hz).round().astype(np.int64)
+    return ticks[ticks < window.stop_ns]
+
+
+def check_times(t_ns: npt.ArrayLike, where: str, *, strict: bool = True) -> IntArray:
+    """Return ``t_ns`` as an int64 array after checking it is 1-D and monotonic.
+
+    ``strict`` requires strictly increasing times (the rule for sample streams); otherwise
+    equal neighbours are allowed (events that share a timestamp).
+    """
+    arr = np.asarray(t_ns)
+    if arr.ndim != 1:
+        raise InvalidDataError(where, found=f"shape {arr.shape}", expected="a 1-D array of times")
+    if arr.dtype.kind == "f":
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+            raise InvalidDataError(f"{where}[{bad}]", found=arr[bad], expected="a finite time")
+        raise InvalidDataError(where, found=f"dtype {arr.dtype}", expected="int64 nanoseconds")
+    if arr.dtype.kind not in "iu":
+        raise InvalidDataError(where, found=f"dtype {arr.dtype}", expected="int64 nanoseconds")
+    arr = arr.astype(np.int64, copy=False)
+    if arr.size > 1:
+        step = np.diff(arr)
+        bad_mask = step <= 0 if strict else step < 0
+        if bad_mask.any():
+            i = int(np.flatnonzero(bad_mask)[0])
+            rule = "strictly increasing" if strict else "non-decreasing"
+            raise InvalidDataError(
+                f"{where}[{i + 1}]",
+                found=f"{arr[i + 1]} after {arr[i]}",
+                expected=f"{rule} times",
+            )
+    if arr.size and arr[0] < 0:
+        raise InvalidDataError(f"{where}[0]", found=int(arr[0]), expected="ns since the Unix epoch (>= 0)")
+    return arr
+
+
+def ns_to_iso(t_ns: int) -> str:
+    """ISO-8601 UTC text of a Unix-epoch nanosecond time, with nanosecond digits."""
+    sec, ns = divmod(int(t_ns), NS_PER_S)
+    stamp = datetime.fromtimestamp(sec, tz=UTC).strftime("%Y-%m-%dT%H:%M:%S")
+    return f"{stamp}.{ns:09d}Z"
