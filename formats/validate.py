@@ -1,0 +1,253 @@
+"""``gazelog validate``: check a dataset against the spec, file by file, and report every problem."""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from gazelog.errors import GazelogError
+from gazelog.formats.codecs import StreamCodec
+from gazelog.formats.content import content_digest, file_sha256
+from gazelog.formats.kinds import STREAM_COLUMN, kind_spec
+from gazelog.formats.manifest import MANIFEST_NAME, Manifest, SessionInfo, StreamInfo, load_manifest
+from gazelog.formats.mcap_io import image_topic
+from gazelog.formats.parquet_io import table_columns
+
+#: A stream's measured rate may differ from its nominal rate by this fraction.
+RATE_TOLERANCE = 0.05
+#: Clock fits whose ``confidence`` is below this get a warning.
+SYNC_CONFIDENCE_WARNING = 0.5
+
+
+@dataclass(frozen=True)
+class Problem:
+    severity: str  # "error" or "warning"
+    file: str
+    where: str
+    message: str
+
+
+@dataclass
+class ValidationReport:
+    dataset: str
+    problems: list[Problem] = field(default_factory=list)
+    checked: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+
+    @property
+    def errors(self) -> list[Problem]:
+        return [p for p in self.problems if p.severity == "error"]
+
+    @property
+    def warnings(self) -> list[Problem]:
+        return [p for p in self.problems if p.severity == "warning"]
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+    def error(self, file: str, where: str, message: str) -> None:
+        self.problems.append(Problem("error", file, where, message))
+
+    def warn(self, file: str, where: str, message: str) -> None:
+        self.problems.append(Problem("warning", file, where, message))
+
+    def to_json(self) -> dict[str, Any]:
+        return {"dataset": self.dataset, "valid": self.ok, "errors": len(self.errors),
+                "warnings": len(self.warnings), "checked": dict(self.checked),
+                "problems": [asdict(p) for p in self.problems]}
+
+
+def validate_dataset(path: str | Path) -> ValidationReport:
+    """Run every check; never raises for a problem in the dataset, reports it instead."""
+    root = Path(path)
+    report = ValidationReport(str(root))
+    try:
+        manifest = load_manifest(root)
+    except GazelogError as exc:
+        report.error(MANIFEST_NAME, "manifest", str(exc))
+        return report
+    report.checked["manifest"] = 1
+    for session in manifest.sessions:
+        _check_session(root, manifest, session, report)
+    _check_strays(root, manifest, report)
+    return report
+
+
+def _check_session(root: Path, manifest: Manifest, s: SessionInfo, report: ValidationReport) -> None:
+    intact = set()
+    for f in s.files:
+        p = root / f["path"]
+        if not p.is_file():
+            report.error(f["path"], f"session {s.id}", "missing: listed in the manifest but not on disk")
+            continue
+        size = p.stat().st_size
+        digest = file_sha256(p)
+        report.checked["files"] += 1
+        if size != f["size_bytes"] or digest != f["sha256"]:
+            report.error(f["path"], f"session {s.id}",
+                         f"checksum mismatch: manifest sha256 {f['sha256'][:16]}… ({f['size_bytes']} B), "
+                         f"file {digest[:16]}… ({size} B)")
+        intact.add(f["path"])
+    for c in s.clocks:
+        conf = c.quality.get("confidence")
+        if conf is not None and conf < SYNC_CONFIDENCE_WARNING:
+            report.warn(MANIFEST_NAME, f"session {s.id} clock {c.clock_id}",
+                        f"low synchronisation confidence {conf:.2f} (below {SYNC_CONFIDENCE_WARNING})")
+    for st in s.streams:
+        _check_stream_rules(s, st, report)
+    if s.mcap in intact:
+        _check_mcap(root, s, report)
+    for f in s.files:
+        if f["role"] == "table" and f["path"] in intact:
+            _check_table(root, s, f, report)
+        if f["role"] == "video_mcap" and f["path"] in intact:
+            _check_video(root, s, f, report)
+
+
+def _check_stream_rules(s: SessionInfo, st: StreamInfo, report: ValidationReport) -> None:
+    where = f"session {s.id} stream {st.id}"
+    if st.topic != "/" + st.id:
+        report.error(MANIFEST_NAME, where, f"topic {st.topic!r}, expected {'/' + st.id!r}")
+    if st.rate_hz and st.measured_rate_hz and abs(st.measured_rate_hz - st.rate_hz) > RATE_TOLERANCE * st.rate_hz:
+        report.error(MANIFEST_NAME, where,
+                     f"measured rate {st.measured_rate_hz:.3f} Hz is more than {RATE_TOLERANCE:.0%} "
+                     f"off the nominal {st.rate_hz:g} Hz")
+
+
+def _expected(st: StreamInfo) -> str:
+    return f"{st.sample_count} samples in [{st.start_ns}, {st.stop_ns})"
+
+
+def _compare(report: ValidationReport, file: str, st: StreamInfo, t: Any, digest: str, what: str) -> None:
+    where = f"stream {st.id}"
+    n = len(t)
+    if n != st.sample_count:
+        report.error(file, where, f"{what} has {n} samples, manifest says {st.sample_count}")
+        return
+    if n and (int(t[0]) != st.start_ns or int(t[-1]) + 1 != st.stop_ns):
+        report.error(file, where, f"{what} spans [{int(t[0])}, {int(t[-1]) + 1}), expected {_expected(st)}")
+    if n > 1:
+        step = np.diff(np.asarray(t, dtype=np.int64))
+        strict = kind_spec(st.kind).sampled
+        bad = np.flatnonzero(step <= 0 if strict else step < 0)
+        if bad.size:
+            report.error(file, where, f"{what} times not {'strictly increasing' if strict else 'sorted'} at sample {bad[0] + 1}")
+    if digest != st.content_sha256:
+        report.error(file, where, f"{what} content digest {digest[:16]}… differs from the manifest's {st.content_sha256[:16]}…")
+
+
+def _check_mcap(root: Path, s: SessionInfo, report: ValidationReport) -> None:
+    from mcap.reader import make_reader
+
+    path = root / s.mcap
+    payloads: dict[str, list[bytes]] = defaultdict(list)
+    times: dict[str, list[int]] = defaultdict(list)
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f, validate_crcs=True)
+            summary = reader.get_summary()
+            if summary is None:
+                report.error(s.mcap, "summary", "the MCAP file has no summary section")
+                return
+            header = reader.get_header()
+            if header.profile != "ros2":
+                report.error(s.mcap, "header", f"profile {header.profile!r}, expected 'ros2'")
+            by_topic = {st.topic: st for st in s.streams}
+            for schema, channel, msg in reader.iter_messages(topics=list(by_topic)):
+                if channel.message_encoding != "cdr" or (schema is not None and schema.encoding != "ros2msg"):
+                    report.error(s.mcap, f"channel {channel.topic}", "expected cdr messages with ros2msg schemas")
+                if schema is not None and schema.name != kind_spec(by_topic[channel.topic].kind).msg_type:
+                    report.error(s.mcap, f"channel {channel.topic}", f"schema {schema.name!r} does not match its kind")
+                if msg.publish_time != msg.log_time:
+                    report.error(s.mcap, f"channel {channel.topic}", "publish time differs from log time")
+                payloads[channel.topic].append(msg.data)
+                times[channel.topic].append(msg.log_time)
+    except Exception as exc:  # noqa: BLE001 - any decoder failure means a corrupt file
+        report.error(s.mcap, "mcap", f"corrupt or truncated MCAP ({type(exc).__name__}: {exc})")
+        return
+    report.checked["mcap_files"] += 1
+    for st in s.streams:
+        codec = StreamCodec(kind_spec(st.kind), st.frame_id, st.joints)
+        try:
+            cols = codec.decode_columns(payloads.get(st.topic, []))
+        except (ValueError, IndexError) as exc:
+            report.error(s.mcap, f"stream {st.id}", f"messages do not decode as {codec.spec.msg_type}: {exc}")
+            continue
+        log = np.array(times.get(st.topic, []), dtype=np.int64)
+        if not np.array_equal(log, cols["t_ns"]):
+            report.error(s.mcap, f"stream {st.id}", "header stamps differ from log times")
+        _compare(report, s.mcap, st, cols["t_ns"], content_digest(codec.spec, cols["t_ns"], cols), "MCAP")
+        report.checked["mcap_streams"] += 1
+
+
+def _check_table(root: Path, s: SessionInfo, f: dict[str, Any], report: ValidationReport) -> None:
+    path = root / f["path"]
+    spec = kind_spec(f["kind"])
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowInvalid, OSError) as exc:
+        report.error(f["path"], "parquet", f"corrupt or truncated Parquet file ({exc})")
+        return
+    expected = spec.arrow_schema()
+    if not table.schema.remove_metadata().equals(expected.remove_metadata()):
+        report.error(f["path"], "schema", f"schema differs from the {spec.kind.value!r} table schema of the spec")
+        return
+    meta = table.schema.metadata or {}
+    for key in (b"gazelog.format_version", b"gazelog.kind", b"gazelog.units", b"gazelog.streams"):
+        if key not in meta:
+            report.error(f["path"], "schema metadata", f"missing key {key.decode()!r}")
+    if meta.get(b"gazelog.kind", spec.kind.value.encode()) != spec.kind.value.encode():
+        report.error(f["path"], "schema metadata", f"gazelog.kind {meta[b'gazelog.kind'].decode()!r}, expected {spec.kind.value!r}")
+    units = json.loads(meta.get(b"gazelog.units", b"{}"))
+    for col in spec.columns:
+        if col.unit and units.get(col.name) != col.unit:
+            report.error(f["path"], f"column {col.name}", f"unit {units.get(col.name)!r}, expected {col.unit!r}")
+    streams = [st for st in s.streams if st.kind == spec.kind.value]
+    present = set(table.column(STREAM_COLUMN).cast(pa.string()).unique().to_pylist())
+    for extra in sorted(present - {st.id for st in streams}):
+        report.error(f["path"], f"stream {extra}", "rows for a stream the manifest does not list")
+    for st in streams:
+        sub = table.filter(pc.equal(table.column(STREAM_COLUMN).cast(pa.string()), st.id))
+        cols = table_columns(sub, spec)
+        _compare(report, f["path"], st, cols["t_ns"], content_digest(spec, cols["t_ns"], cols), "Parquet")
+        report.checked["table_streams"] += 1
+
+
+def _check_video(root: Path, s: SessionInfo, f: dict[str, Any], report: ValidationReport) -> None:
+    from mcap.reader import make_reader
+
+    frames = [st for st in s.streams if st.video == f["path"]]
+    if len(frames) != 1:
+        report.error(f["path"], "video", "no video_frame stream refers to this file")
+        return
+    st = frames[0]
+    try:
+        with open(root / f["path"], "rb") as fh:
+            reader = make_reader(fh, validate_crcs=True)
+            t = [m.log_time for _, _, m in reader.iter_messages(topics=[image_topic(st.topic)])]
+    except Exception as exc:  # noqa: BLE001 - any decoder failure means a corrupt file
+        report.error(f["path"], "mcap", f"corrupt or truncated video MCAP ({type(exc).__name__}: {exc})")
+        return
+    if len(t) != st.sample_count or (t and (t[0] != st.start_ns or t[-1] + 1 != st.stop_ns)):
+        report.error(f["path"], f"stream {st.id}", f"{len(t)} images, expected one per frame: {_expected(st)}")
+    report.checked["video_files"] += 1
+
+
+def _check_strays(root: Path, manifest: Manifest, report: ValidationReport) -> None:
+    listed = {f["path"] for s in manifest.sessions for f in s.files}
+    for top in ("sessions", "tables"):
+        base = root / top
+        if not base.is_dir():
+            continue
+        for p in sorted(base.rglob("*")):
+            rel = p.relative_to(root).as_posix()
+            if p.is_file() and rel not in listed:
+                report.warn(rel, "dataset", "file not listed in the manifest (left over from an interrupted write?)")

@@ -1,0 +1,162 @@
+"""The ``gazelog`` command line: a thin typed layer over the library.
+
+Every :class:`~gazelog.errors.GazelogError` becomes ``error: <message>`` on stderr and the
+error's exit code; ``validate`` exits 0 for a valid dataset and 1 for an invalid one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from gazelog import __version__
+from gazelog.errors import GazelogError
+from gazelog.formats.validate import ValidationReport
+from gazelog.timebase import NS_PER_S, ns_to_iso
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="gazelog", description="Synchronised eye-tracking + motion-capture datasets.")
+    p.add_argument("--version", action="version", version=f"gazelog {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    v = sub.add_parser("validate", help="check a dataset against the format spec")
+    v.add_argument("dataset", type=Path)
+    v.add_argument("--json", action="store_true", help="print the report as JSON")
+
+    i = sub.add_parser("info", help="sessions, streams, rates, durations and sync quality")
+    i.add_argument("dataset", type=Path)
+    i.add_argument("session", nargs="?")
+    i.add_argument("--json", action="store_true")
+
+    d = sub.add_parser("demo", help="the main job: simulate, write, validate and summarise a study")
+    d.add_argument("--out", type=Path, default=Path("gazelog-demo"), help="output folder (default: ./gazelog-demo)")
+    d.add_argument("--sessions", type=int, default=2)
+    d.add_argument("--duration", type=float, default=30.0, help="seconds per session")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    out = Console()
+    err = Console(stderr=True)
+    try:
+        if args.command == "validate":
+            return _validate(args, out)
+        if args.command == "info":
+            return _info(args, out)
+        if args.command == "demo":
+            return _demo(args, out, err)
+    except GazelogError as exc:
+        err.print(f"error: {exc}", markup=False, highlight=False)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        err.print("error: interrupted", markup=False)
+        return 130
+    raise AssertionError(args.command)  # pragma: no cover - argparse enforces the choices
+
+
+def _print_report(report: ValidationReport, out: Console) -> None:
+    for p in report.problems:
+        out.print(f"{p.severity}: {p.file}: {p.where}: {p.message}", markup=False, highlight=False)
+    checked = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in report.checked.items())
+    verdict = "valid" if report.ok else "INVALID"
+    out.print(f"{report.dataset}: {verdict} ({len(report.errors)} errors, {len(report.warnings)} warnings; "
+              f"checked {checked or 'nothing'})", markup=False, highlight=False)
+
+
+def _validate(args: argparse.Namespace, out: Console) -> int:
+    from gazelog.formats.validate import validate_dataset
+
+    report = validate_dataset(args.dataset)
+    if args.json:
+        print(json.dumps(report.to_json(), indent=2))
+    else:
+        _print_report(report, out)
+    return 0 if report.ok else 1
+
+
+def info_json(ds: Any, session: str | None) -> dict[str, Any]:
+    sessions = [ds.session(session)] if session else list(ds.sessions)
+    return {
+        "dataset": str(ds.root), "study": ds.study, "format_version": ds.manifest.format_version,
+        "sessions": [
+            {
+                "id": s.id, "participants": list(s.participants), "start_utc": ns_to_iso(s.start_ns),
+                "duration_s": s.duration_ns / NS_PER_S,
+                "clocks": [c.to_json() for c in s.clocks],
+                "streams": [
+                    {"id": st.id, "kind": st.kind, "device": st.device, "participant": st.participant,
+                     "rate_hz": st.rate_hz, "measured_rate_hz": st.measured_rate_hz, "samples": st.sample_count,
+                     "duration_s": (st.stop_ns - st.start_ns) / NS_PER_S, "clock": st.clock, "video": st.video}
+                    for st in s.streams
+                ],
+            }
+            for s in sessions
+        ],
+    }
+
+
+def _info(args: argparse.Namespace, out: Console) -> int:
+    from gazelog import open_dataset
+
+    ds = open_dataset(args.dataset)
+    data = info_json(ds, args.session)
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    study = data["study"]
+    out.print(f"[bold]{study.get('name', study['id'])}[/bold]  ({data['dataset']}, format {data['format_version']}, "
+              f"{len(ds.sessions)} sessions)")
+    for s in data["sessions"]:
+        t = Table(title=f"session {s['id']} · {', '.join(s['participants'])} · {s['start_utc']} · {s['duration_s']:.1f} s",
+                  title_justify="left")
+        for col in ("stream", "kind", "device", "rate Hz (nominal / measured)", "samples", "duration s", "clock"):
+            t.add_column(col, justify="right" if col in ("samples", "duration s") else "left")
+        for st in s["streams"]:
+            rate = "-" if not st["rate_hz"] else f"{st['rate_hz']:g}"
+            if st["measured_rate_hz"]:
+                rate += f" / {st['measured_rate_hz']:.2f}"
+            t.add_row(st["id"], st["kind"], st["device"], rate, str(st["samples"]), f"{st['duration_s']:.1f}", st["clock"])
+        out.print(t)
+        c = Table(title="clocks", title_justify="left")
+        for col in ("clock", "method", "segments", "offset s", "drift ppm", "quality"):
+            c.add_column(col)
+        for clock in s["clocks"]:
+            seg = clock["segments"][0] if clock["segments"] else None
+            quality = ", ".join(f"{k} {v:.3g}" for k, v in clock["quality"].items()) or "-"
+            c.add_row(clock["id"], clock["method"], str(len(clock["segments"])),
+                      "-" if seg is None else f"{seg['offset_ns'] / NS_PER_S:.6f}",
+                      "-" if seg is None else f"{seg['drift_ppm']:.2f}", quality)
+        out.print(c)
+    return 0
+
+
+def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
+    from gazelog.demo import run_demo
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=err, transient=False) as bar:
+        tasks: dict[str, Any] = {}
+
+        def progress(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=done, total=total)
+
+        result = run_demo(args.out, sessions=args.sessions, duration_s=args.duration, seed=args.seed,
+                          overwrite=args.overwrite, progress=progress)
+    _print_report(result.validation, out)
+    ns = argparse.Namespace(dataset=result.dataset, session=None, json=False)
+    _info(ns, out)
+    out.print(f"dataset written to {result.dataset}", markup=False, highlight=False)
+    return 0 if result.validation.ok else 1
