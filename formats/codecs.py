@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-
 from gazelog.formats.cdr import CdrReader, CdrWriter, FixedLayout
 from gazelog.formats.kinds import ColumnType, KindSpec, StreamKind
 
@@ -120,10 +119,10 @@ class StreamCodec:
         return w.getvalue()
 
     # -- decoding -----------------------------------------------------------------------
-    def decode(self, payload: bytes | memoryview, t_device_ns: int | None = None) -> tuple[Any, ...]:
+    def decode(self, payload: bytes | memoryview, t_device_ns: int | None = None) -> Any:
         """One payload to the kind's record. Standard types carry no device time: pass it."""
         kind = self.spec.kind
-        record = self.spec.record
+        record: Any = self.spec.record
         if self.layout is not None:
             sec, nanosec, *rest = self._struct.unpack_from(payload)
             t = sec * NS + nanosec

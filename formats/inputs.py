@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from gazelog.formats.kinds import ColumnType, KindSpec, StreamKind, kind_spec
 
 from gazelog.cues import CUE_VALUES
 from gazelog.errors import InvalidDataError
-from gazelog.formats.kinds import ColumnType, KindSpec, StreamKind, kind_spec
 from gazelog.frames import check_unit_quaternions
 from gazelog.timebase import NS_PER_S, check_times
 

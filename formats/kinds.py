@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import pyarrow as pa
-
 from gazelog.formats import records
 
 #: Unit of a column, by the suffix of its name. Columns without a listed suffix are unitless

@@ -4,18 +4,17 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
-
-from gazelog.errors import InvalidDataError
 from gazelog.formats.cdr import CdrWriter
 from gazelog.formats.codecs import Payloads, StreamCodec, encode_tf
 from gazelog.formats.inputs import StreamData
 from gazelog.formats.kinds import StreamKind
 from gazelog.formats.typestore import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_text, typestore
+from mcap.writer import CompressionType, Writer
+
+from gazelog.errors import InvalidDataError
 
 #: Uncompressed bytes per chunk of the numeric MCAP: small chunks keep window reads cheap,
 #: since a reader parses every record of each chunk it touches.
@@ -114,7 +113,7 @@ def write_session_mcap(
     for a in attachments:
         w.add_attachment(create_time=start_ns, log_time=start_ns, name=a.name, media_type=a.media_type, data=a.data)
     _write_merged(w, batches)
-    w.finish()
+    w.finish()  # type: ignore[no-untyped-call]
 
 
 def _write_merged(w: Writer, batches: Sequence[tuple[int, Any, Payloads]]) -> None:
@@ -242,5 +241,5 @@ def write_video_mcap(
             w.add_message(ov, t, gaze_overlay_cdr(t, gaze_pixels[i]), t, i)
     if next(it, None) is not None:
         raise InvalidDataError(f"video {frames.id!r} images", found="more images than frames", expected=f"{len(t_list)}")
-    w.finish()
+    w.finish()  # type: ignore[no-untyped-call]
     return sizes

@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-
 from gazelog.formats.inputs import StreamData
 from gazelog.formats.kinds import STREAM_COLUMN, TIME_COLUMN, ColumnType, KindSpec
 from gazelog.formats.manifest import FORMAT_VERSION

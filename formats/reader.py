@@ -12,13 +12,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
-
-from gazelog.errors import CorruptFileError, MissingFileError, NotFoundError, UsageError
 from gazelog.formats.cdr import CdrReader
 from gazelog.formats.codecs import StreamCodec
 from gazelog.formats.kinds import SESSION_COLUMN, STREAM_COLUMN, TIME_COLUMN, StreamKind, kind_spec
 from gazelog.formats.manifest import Manifest, SessionInfo, StreamInfo, load_manifest
 from gazelog.formats.mcap_io import image_topic
+
+from gazelog.errors import CorruptFileError, MissingFileError, NotFoundError, UsageError
 
 
 class Message(NamedTuple):
@@ -153,7 +153,7 @@ class DatasetReader:
             raise MissingFileError("missing: the manifest lists this MCAP file", path=path)
         from mcap.reader import make_reader
 
-        f = open(path, "rb")  # noqa: SIM115 - closed by the caller's generator
+        f = open(path, "rb")
         try:
             reader = make_reader(f)
             reader.get_summary()

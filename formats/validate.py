@@ -12,14 +12,14 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
-
-from gazelog.errors import GazelogError
 from gazelog.formats.codecs import StreamCodec
 from gazelog.formats.content import content_digest, file_sha256
 from gazelog.formats.kinds import STREAM_COLUMN, kind_spec
 from gazelog.formats.manifest import MANIFEST_NAME, Manifest, SessionInfo, StreamInfo, load_manifest
 from gazelog.formats.mcap_io import image_topic
 from gazelog.formats.parquet_io import table_columns
+
+from gazelog.errors import GazelogError
 
 #: A stream's measured rate may differ from its nominal rate by this fraction.
 RATE_TOLERANCE = 0.05
@@ -170,7 +170,7 @@ def _check_mcap(root: Path, s: SessionInfo, report: ValidationReport) -> None:
                     report.error(s.mcap, f"channel {channel.topic}", "publish time differs from log time")
                 payloads[channel.topic].append(msg.data)
                 times[channel.topic].append(msg.log_time)
-    except Exception as exc:  # noqa: BLE001 - any decoder failure means a corrupt file
+    except Exception as exc:
         report.error(s.mcap, "mcap", f"corrupt or truncated MCAP ({type(exc).__name__}: {exc})")
         return
     report.checked["mcap_files"] += 1
@@ -233,7 +233,7 @@ def _check_video(root: Path, s: SessionInfo, f: dict[str, Any], report: Validati
         with open(root / f["path"], "rb") as fh:
             reader = make_reader(fh, validate_crcs=True)
             t = [m.log_time for _, _, m in reader.iter_messages(topics=[image_topic(st.topic)])]
-    except Exception as exc:  # noqa: BLE001 - any decoder failure means a corrupt file
+    except Exception as exc:
         report.error(f["path"], "mcap", f"corrupt or truncated video MCAP ({type(exc).__name__}: {exc})")
         return
     if len(t) != st.sample_count or (t and (t[0] != st.start_ns or t[-1] + 1 != st.stop_ns)):

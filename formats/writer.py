@@ -22,19 +22,29 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-
-from gazelog.clock import ClockModel, identity_clock
-from gazelog.errors import InvalidDataError, NotADatasetError, SessionExistsError, UsageError
 from gazelog.formats.content import content_digest, file_sha256
 from gazelog.formats.inputs import STREAM_ID, StreamData, prepare_stream
 from gazelog.formats.kinds import KINDS, StreamKind
 from gazelog.formats.manifest import (
-    FORMAT_VERSION, MANIFEST_NAME, Manifest, SessionInfo, StreamInfo, load_manifest, save_manifest,
+    FORMAT_VERSION,
+    MANIFEST_NAME,
+    Manifest,
+    SessionInfo,
+    StreamInfo,
+    load_manifest,
+    save_manifest,
 )
 from gazelog.formats.mcap_io import (
-    Attachment, CameraIntrinsics, StaticTransform, write_session_mcap, write_video_mcap,
+    Attachment,
+    CameraIntrinsics,
+    StaticTransform,
+    write_session_mcap,
+    write_video_mcap,
 )
 from gazelog.formats.parquet_io import TABLE_FILE, build_table, table_dir, write_table
+
+from gazelog.clock import ClockModel, identity_clock
+from gazelog.errors import InvalidDataError, NotADatasetError, SessionExistsError, UsageError
 
 STAGING = ".gazelog-staging"
 LOCK = ".gazelog.lock"
