@@ -96,6 +96,8 @@ class DatasetWriter:
         participants: Sequence[str | Mapping[str, Any]] = (),
     ) -> None:
         self.root = Path(root)
+        #: The manifest of a dataset that does not exist yet; it is created by the first commit.
+        self._pending: Manifest | None = None
         if (self.root / MANIFEST_NAME).exists():
             manifest = load_manifest(self.root)
             if study is not None and dict(study) != manifest.study:
@@ -112,10 +114,7 @@ class DatasetWriter:
                 )
             if study is None or "id" not in study or "name" not in study:
                 raise UsageError("a new dataset needs study metadata with at least 'id' and 'name'", path=self.root)
-            self.root.mkdir(parents=True, exist_ok=True)
-            manifest = Manifest(study=dict(study), participants=(), sessions=(), created_by=f"gazelog {_version()}")
-            with dataset_lock(self.root):
-                save_manifest(self.root, manifest)
+            self._pending = Manifest(study=dict(study), participants=(), sessions=(), created_by=f"gazelog {_version()}")
         self._participants = [
             {"id": p, "metadata": {}} if isinstance(p, str) else {"metadata": {}, **dict(p)} for p in participants
         ]
@@ -149,8 +148,14 @@ class DatasetWriter:
             converter_version=converter_version or _version(), options=dict(options or {}),
         )
 
+    def manifest(self) -> Manifest:
+        """The dataset's current manifest (the pending one while the dataset has no commit yet)."""
+        if self._pending is not None and not (self.root / MANIFEST_NAME).exists():
+            return self._pending
+        return load_manifest(self.root)
+
     def has_session(self, session_id: str) -> bool:
-        return any(s.id == session_id for s in load_manifest(self.root).sessions)
+        return any(s.id == session_id for s in self.manifest().sessions)
 
 
 class SessionWriter:
@@ -278,6 +283,7 @@ class SessionWriter:
             raise UsageError(f"session {self.id!r} is already committed")
         self._check()
         root = self.dataset.root
+        created = not root.exists()
         stage = root / STAGING / f"{self.id}-{uuid.uuid4().hex[:12]}"
         stage.mkdir(parents=True)
         try:
@@ -288,6 +294,11 @@ class SessionWriter:
             shutil.rmtree(stage, ignore_errors=True)
             with contextlib.suppress(OSError):
                 (root / STAGING).rmdir()
+            if created and self.committed is None:
+                # The dataset did not exist before this failed first commit: leave no trace.
+                (root / LOCK).unlink(missing_ok=True)
+                with contextlib.suppress(OSError):
+                    root.rmdir()
         return self.committed
 
     def _write(self, stage: Path) -> SessionInfo:
@@ -301,7 +312,7 @@ class SessionWriter:
         meta = {
             "gazelog.session": {
                 "session": self.id, "participants": ",".join(self.participants), "format_version": FORMAT_VERSION,
-                "study": str(load_manifest(self.dataset.root).study.get("id", "")),
+                "study": str(self.dataset.manifest().study.get("id", "")),
                 **{f"metadata.{k}": str(v) for k, v in self.metadata.items()},
             },
             **{f"gazelog.clock.{c.clock_id}": _flat_clock(c) for c in self._clocks.values()},
@@ -358,7 +369,7 @@ class SessionWriter:
 
     def _move_and_record(self, stage: Path, info: SessionInfo) -> SessionInfo:
         root = self.dataset.root
-        manifest = load_manifest(root)
+        manifest = self.dataset.manifest()
         old = next((s for s in manifest.sessions if s.id == self.id), None)
         if old is not None and not self.overwrite:
             raise SessionExistsError(f"session {self.id!r} was added to the dataset meanwhile", path=root)

@@ -9,6 +9,7 @@ known offsets and drifts.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -186,6 +187,9 @@ def write_synthetic_session(sw: SessionWriter, *, duration_s: float, seed: int, 
                      intrinsics=intr, gaze_stream=f"{pid}/gaze", t_device_ns=clock.to_device(t_world),
                      device="Pupil Labs Core world camera", clock=f"{pid}/pupil", participant=pid, rate_hz=30.0,
                      frame_id=f"{pid}/world_camera_optical")
+        camera = {"resolution": [w, h], "camera_matrix": [list(r) for r in intr.camera_matrix],
+                  "dist_coefs": [list(intr.distortion)], "cam_type": "radial"}
+        sw.add_attachment(f"{pid}/world.intrinsics.json", json.dumps(camera).encode(), "application/json")
         sw.add_static_transform(f"{pid}/head", f"{pid}/world_camera_optical", (0.08, 0.0, 0.02),
                                 tuple(Rotation.from_euler("ZX", [-90, -90], degrees=True).as_quat()))
     sw.add_metadata("gazelog.synthetic", {"seed": seed, "duration_s": duration_s})
