@@ -263,3 +263,16 @@ def run(main: Callable[[], None]) -> None:
         print("\nBENCHMARK ERROR (reported above); exiting 0: benchmarks report, they do not gate.")
     sys.stdout.flush()
     sys.exit(0)
+
+
+def profile(fn: Callable[[], Any], top: int = 15, sort: str = "cumulative") -> None:
+    """Run ``fn`` under cProfile and print the ``top`` entries (for ``--profile``)."""
+    import cProfile
+    import io
+    import pstats
+
+    prof = cProfile.Profile()
+    prof.runcall(fn)
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).strip_dirs().sort_stats(sort).print_stats(top)
+    print(out.getvalue())

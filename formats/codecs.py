@@ -124,6 +124,8 @@ class StreamCodec:
         kind = self.spec.kind
         record: Any = self.spec.record
         if self.layout is not None:
+            if len(payload) != self.layout.size:
+                raise ValueError(f"{len(payload)}-byte message, expected {self.layout.size} bytes")
             sec, nanosec, *rest = self._struct.unpack_from(payload)
             t = sec * NS + nanosec
             if kind is StreamKind.POSE:

@@ -142,7 +142,8 @@ class DatasetReader:
     def _corrupt_table(self, files: Iterable[Path], exc: Exception) -> Exception:
         for p in files:
             try:
-                pq.read_metadata(p)
+                # The whole file, not just the footer: a damaged data page fails only on read.
+                pq.ParquetFile(p).read()
             except (pa.ArrowInvalid, OSError) as inner:
                 return CorruptFileError(p, detail=f"not a readable Parquet file ({inner})")
         return CorruptFileError(self.root / "tables", detail=str(exc))
@@ -182,7 +183,7 @@ class DatasetReader:
         path = self.root / info.mcap
         f, reader = self._open_mcap(path)
         codecs = {t: (_codec(s), s, info.clock(s.clock)) for t, s in by_topic.items()}
-        generic: dict[int, Any] = {}
+        generic: dict[Any, Any] = {}
         try:
             with f:
                 it = reader.iter_messages(topics=wanted, starting_at=start_ns, ending_before=stop_ns)
@@ -238,17 +239,15 @@ def _codec(st: StreamInfo) -> StreamCodec:
     return StreamCodec(kind_spec(st.kind), st.frame_id, st.joints)
 
 
-_FACTORY: Any = None
-
-
-def _decode_generic(cache: dict[int, Any], schema: Any, channel: Any, msg: Any) -> Any:
-    global _FACTORY
+def _decode_generic(cache: dict[Any, Any], schema: Any, channel: Any, msg: Any) -> Any:
+    """Decode a non-stream topic from its schema; ``cache`` belongs to one open file, since
+    the factory caches decoders by schema id and schema ids are only unique within a file."""
     if channel.id not in cache:
-        if _FACTORY is None:
+        if "factory" not in cache:
             from mcap_ros2.decoder import DecoderFactory
 
-            _FACTORY = DecoderFactory()
-        cache[channel.id] = _FACTORY.decoder_for(channel.message_encoding, schema)
+            cache["factory"] = DecoderFactory()
+        cache[channel.id] = cache["factory"].decoder_for(channel.message_encoding, schema)
     decoder = cache[channel.id]
     return decoder(msg.data) if decoder is not None else msg.data
 

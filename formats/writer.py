@@ -431,5 +431,5 @@ def _gaze_pixels(video: _Video, gaze: StreamData) -> list[tuple[float, float] | 
     nx = gaze.columns["norm_x"][j]
     ny = gaze.columns["norm_y"][j]
     conf = gaze.columns["confidence"][j]
-    ok = (np.abs(gt[j] - ft) <= period) & np.isfinite(nx) & np.isfinite(ny) & ~(conf < 0.6)
+    ok = (np.abs(gt[j] - ft) <= period) & np.isfinite(nx) & np.isfinite(ny) & (conf >= 0.6)
     return [(float(nx[i] * w[i]), float((1.0 - ny[i]) * h[i])) if ok[i] else None for i in range(len(ft))]

@@ -41,8 +41,11 @@ class ClockSegment:
     def to_device(self, t_sync_ns: IntArray) -> IntArray:
         # Invert t_s = t_d + o + k (t_d - p), with k = drift_ppm / 1e6.
         k = self.drift_ppm * 1e-6
-        rel = (t_sync_ns - self.offset_ns - self.device_pivot_ns).astype(np.float64)
-        out: IntArray = self.device_pivot_ns + np.rint(rel / (1.0 + k)).astype(np.int64)
+        # rel / (1 + k) = rel - rel * k / (1 + k): keep rel in int64 (epoch-scale ns do not fit
+        # a float64 mantissa) and only the small drift correction in float64.
+        rel = t_sync_ns - self.offset_ns - self.device_pivot_ns
+        corr = np.rint(rel.astype(np.float64) * (k / (1.0 + k))).astype(np.int64)
+        out: IntArray = self.device_pivot_ns + rel - corr
         return out
 
 

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from gazelog.errors import InvalidDataError, NotFoundError
 from gazelog.formats.kinds import ColumnType, StreamKind, kind_spec
@@ -78,6 +79,10 @@ def _align_stream(st: StreamInfo, table: Any, ticks: np.ndarray[Any, Any], gap: 
     if len(t) == 0:
         cols = {prefix + c.name: np.full(len(ticks), np.nan) for c in spec.columns}
         return {**cols, prefix + "valid": np.zeros(len(ticks), dtype=bool)}
+    if not spec.sampled:
+        # Records sharing a time (two labels of one frame): the last one written holds.
+        last = np.r_[t[1:] != t[:-1], True]
+        table, t = table.filter(pa.array(last)), t[last]
     # A stream's validity follows its sample times, not NaN payloads (2-D gaze has NaN 3-D fields).
     hold = Interp.PREVIOUS if spec.kind is StreamKind.LABEL else Interp.LINEAR
     out: dict[str, Any] = {}

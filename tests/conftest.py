@@ -45,6 +45,7 @@ POSE_SECONDS = 4.0
 POSE_YAW_RATE = 0.3
 #: The hand-built trials: (start s, duration s) after the session start.
 TRIALS_S = ((0.5, 1.0), (2.5, 0.8))
+ATTACHMENT = b'{"camera": "world", "rms_px": 0.41}'
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -311,6 +312,8 @@ def write_fixture(root: Path) -> FixtureDataset:
             for s in hand.values():
                 s.add_to(sw)
             sw.add_static_transform("p1/head", "p1/world_camera_optical", (0.08, 0.0, 0.02), (0.0, 0.0, 0.0, 1.0))
+            sw.add_attachment("calibration.json", ATTACHMENT, "application/json")
+            sw.add_metadata("rig", {"room": "lab 2", "tables": 1})
     return FixtureDataset(root, hand)
 
 

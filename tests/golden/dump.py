@@ -31,7 +31,7 @@ import gazelog
 #: The ``aligned()`` views in the dump: (streams, rate_hz).
 ALIGNED_VIEWS: tuple[tuple[tuple[str, ...], float], ...] = (
     (("p1/head", "p1/gaze"), 50.0),
-    (("p1/labels", "p1/trials", "robot/joints"), 50.0),
+    (("p1/trials", "p1/events", "robot/joints"), 50.0),
 )
 #: Manifest fields that name the library version, not the data.
 VOLATILE_MANIFEST_KEYS = ("created_by",)
@@ -78,26 +78,40 @@ def rounded(value: Any) -> Any:
     return out
 
 
-def arrow_rows(table: pa.Table) -> list[dict[str, Any]]:
-    """Rows of an arrow table: timestamps as int ns, dictionary strings decoded."""
-    cols: dict[str, list[Any]] = {}
+def arrow_rows(table: pa.Table) -> dict[str, Any]:
+    """Rows of an arrow table as ``{"columns": names, "values": rows}``: timestamps as int ns,
+    dictionary strings decoded."""
+    cols: list[list[Any]] = []
     for name in table.column_names:
         col = table.column(name)
         if pa.types.is_timestamp(col.type):
             col = col.cast(pa.int64())
         elif pa.types.is_dictionary(col.type):
             col = col.cast(col.type.value_type)
-        cols[name] = col.to_pylist()
-    n = table.num_rows
-    return [{name: plain(values[i]) for name, values in cols.items()} for i in range(n)]
+        cols.append(col.to_pylist())
+    return {"columns": list(table.column_names),
+            "values": [[plain(c[i]) for c in cols] for i in range(table.num_rows)]}
+
+
+def stream_messages(messages: Any) -> dict[str, Any]:
+    """Decoded stream messages (``Message`` tuples of one stream) as ``{"topics", "streams",
+    "fields", "values"}``, one row ``[log_time_ns, *record]`` per message."""
+    msgs = list(messages)
+    fields = ["log_time_ns", *(msgs[0].record._fields if msgs else ())]
+    return {
+        "topics": sorted({m.topic for m in msgs}),
+        "streams": sorted({str(m.stream) for m in msgs}),
+        "fields": fields,
+        "values": [[m.log_time_ns, *plain(list(m.record))] for m in msgs],
+    }
 
 
 def parquet_schema(path: Path) -> dict[str, Any]:
     """A Parquet file's arrow schema: fields (name, type, nullable, metadata) and schema metadata."""
     schema = pq.read_schema(path)
     fields = [
-        {"name": f.name, "type": str(f.type), "nullable": f.nullable,
-         "metadata": {k.decode(): v.decode() for k, v in (f.metadata or {}).items()}}
+        f"{f.name}: {f.type}" + ("" if f.nullable else " not null")
+        + "".join(f" {k.decode()}={v.decode()}" for k, v in sorted((f.metadata or {}).items()))
         for f in schema
     ]
     meta: dict[str, Any] = {}
@@ -122,15 +136,23 @@ def mcap_summary(path: Path) -> dict[str, Any]:
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         schemas = {s.id: s for s in summary.schemas.values()}
         channels = []
+        qos: dict[str, str] = {}
         for ch in sorted(summary.channels.values(), key=lambda c: c.topic):
             sc = schemas.get(ch.schema_id)
+            meta = dict(sorted(ch.metadata.items()))
+            if "offered_qos_profiles" in meta:  # long YAML, the same for many channels: stored once
+                text = meta["offered_qos_profiles"]
+                key = "qos:" + sha256(text.encode())[:12]
+                qos[key] = text
+                meta["offered_qos_profiles"] = key
             channels.append({
                 "topic": ch.topic, "message_encoding": ch.message_encoding,
-                "schema": sc.name if sc else None, "metadata": dict(sorted(ch.metadata.items())),
+                "schema": sc.name if sc else None, "metadata": meta,
                 "message_count": int(counts.get(ch.id, 0)),
             })
         return {
             "profile": header.profile,
+            "qos_profiles": dict(sorted(qos.items())),
             "schemas": {s.name: {"encoding": s.encoding, "sha256": sha256(s.data)}
                         for s in sorted(schemas.values(), key=lambda s: s.name)},
             "channels": channels,
@@ -188,10 +210,7 @@ def dump_dataset(root: str | Path) -> dict[str, Any]:
             entry: dict[str, Any] = {
                 "kind": st.kind,
                 "rows": arrow_rows(table),
-                "messages": [
-                    {"topic": m.topic, "stream": m.stream, "log_time_ns": m.log_time_ns, "record": plain(m.record)}
-                    for m in ds.messages(sid, streams=[st.id])
-                ],
+                "messages": stream_messages(ds.messages(sid, streams=[st.id])),
             }
             if st.video is not None:
                 video_path = ds.path(st.video)
@@ -230,6 +249,24 @@ def dump_dataset(root: str | Path) -> dict[str, Any]:
     return result
 
 
+#: Containers whose one-line JSON is at most this long are written on one line.
+LINE_CHARS = 100
+
+
+def _format(value: Any, indent: int) -> str:
+    flat = json.dumps(value, sort_keys=True, ensure_ascii=False, allow_nan=False)
+    scalars = isinstance(value, list) and all(not isinstance(v, dict | list) for v in value)
+    if not isinstance(value, dict | list) or not value or len(flat) <= LINE_CHARS or scalars:
+        return flat
+    pad = " " * (indent + 1)
+    if isinstance(value, list):
+        items = [pad + _format(v, indent + 1) for v in value]
+        return "[\n" + ",\n".join(items) + "\n" + " " * indent + "]"
+    items = [pad + json.dumps(k, ensure_ascii=False) + ": " + _format(value[k], indent + 1) for k in sorted(value)]
+    return "{\n" + ",\n".join(items) + "\n" + " " * indent + "}"
+
+
 def to_text(dump: dict[str, Any]) -> str:
-    """The dump as ``expected.json`` stores it (stable key order, one value per line)."""
-    return json.dumps(dump, indent=1, sort_keys=True, ensure_ascii=False, allow_nan=False) + "\n"
+    """The dump as ``expected.json`` stores it: sorted keys, indented, with every short container
+    and every list of scalars (a row, a record) on one line, so diffs show whole rows."""
+    return _format(dump, 0) + "\n"

@@ -1,0 +1,153 @@
+"""A 10-second window of one topic from a long session MCAP, through ``Dataset.messages``.
+
+Target (the issue): reading a 10 s window of one topic from a 60-minute session's MCAP takes at
+most 100 ms.
+
+The dataset is written through the public writer (``DatasetWriter`` + ``SessionWriter.add_stream``,
+a two-participant session of ``--minutes`` minutes; 60 minutes takes a minute or two and about
+1 GiB of memory). Then, for ``--windows`` windows spread evenly across the session:
+
+* ours: ``list(ds.messages(session, streams=['p1/gaze'], start_ns=a, stop_ns=a + 10 s))`` on a
+  dataset opened once with ``gazelog.open_dataset`` (the MCAP file is opened, and its summary
+  read, by every call, as the API does), records decoded;
+* raw mcap window (reference): ``mcap``'s ``make_reader(f).iter_messages(topics, starting_at,
+  ending_before)`` on the same file, no decoding: what the library underneath costs;
+* rosbags window (baseline): ``rosbags.rosbag2.Reader`` on the same .mcap, the same window,
+  each message deserialised with ``deserialize_cdr``;
+* full scan (baseline): one linear read of the whole topic with ``mcap``'s reader, no decoding.
+
+Reported: mean and max over the windows; speedup = baseline / our mean.
+
+    /work/venv/bin/python benchmarks/bench_mcap_window.py              # 60 minutes
+    /work/venv/bin/python benchmarks/bench_mcap_window.py --minutes 5  # quick
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import _common as C
+
+import gazelog
+from gazelog.formats.typestore import typestore
+from gazelog.timebase import NS_PER_S
+
+TARGET_S = 0.100
+STREAM = "p1/gaze"
+TOPIC = "/" + STREAM
+
+
+def raw_window(path: Path, start: int, stop: int) -> int:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return sum(1 for _ in make_reader(f).iter_messages(topics=[TOPIC], starting_at=start, ending_before=stop))
+
+
+def rosbags_window(path: Path, start: int, stop: int) -> int:
+    from rosbags.rosbag2 import Reader
+
+    ts = typestore()
+    n = 0
+    with Reader(path) as r:
+        conns = [c for c in r.connections if c.topic == TOPIC]
+        for conn, _, data in r.messages(connections=conns, start=start, stop=stop):
+            ts.deserialize_cdr(data, conn.msgtype)
+            n += 1
+    return n
+
+
+def full_scan(path: Path) -> int:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return sum(1 for _ in make_reader(f).iter_messages(topics=[TOPIC]))
+
+
+def over_windows(fn: Callable[[int, int], Any], windows: list[tuple[int, int]]) -> C.Stats:
+    fn(*windows[0])  # warm-up: imports, caches
+    return C.Stats([C.timed(lambda a=a, b=b: fn(a, b)) for a, b in windows])
+
+
+def main() -> None:
+    p = C.parser(__doc__.splitlines()[0], minutes=60)
+    p.add_argument("--windows", type=int, default=10, help="number of windows (default 10)")
+    p.add_argument("--window-s", type=float, default=10.0, help="window length in seconds (default 10)")
+    p.add_argument("--no-scan", action="store_true", help="skip the full-scan baseline")
+    p.add_argument("--profile", action="store_true", help="cProfile one window read and print where time goes")
+    args = p.parse_args()
+    duration = args.minutes * 60
+    print(f"MCAP window read, {args.minutes:g}-minute two-participant session (seed {args.seed}), "
+          f"{args.windows} windows of {args.window_s:g} s of {TOPIC}")
+
+    with C.scratch(args.tmp, "gazelog-bench-window-") as root:
+        ds_root = root / "dataset"
+        w = C.timed(lambda: C.write_dataset(ds_root, duration, args.seed))
+        info = w.result
+        print(f"dataset written in {C.fmt_s(w.wall_s)} (cpu {C.fmt_s(w.cpu_s)}; synthesis {C.fmt_s(info['synth_s'])}, "
+              f"add_stream {C.fmt_s(info['add_s'])}, commit {C.fmt_s(info['commit_s'])}): "
+              f"{info['samples']:,} samples + {info['tf_messages']:,} /tf")
+        opened = C.timed(lambda: gazelog.open_dataset(ds_root))
+        ds = opened.result
+        sess = ds.session(C.SESSION_ID)
+        mcap_path = ds.path(sess.mcap)
+        print(f"session MCAP: {C.fmt_bytes(mcap_path.stat().st_size)}; open_dataset {C.fmt_s(opened.wall_s)}")
+
+        span = int(args.window_s * NS_PER_S)
+        first, last = sess.start_ns, max(sess.start_ns, sess.stop_ns - span)
+        n = max(1, args.windows)
+        windows = [(first + (last - first) * k // max(1, n - 1), 0) for k in range(n)]
+        windows = [(a, a + span) for a, _ in windows]
+
+        counts: list[int] = []
+
+        def ours(a: int, b: int) -> int:
+            msgs = list(ds.messages(C.SESSION_ID, streams=[STREAM], start_ns=a, stop_ns=b))
+            assert all(m.stream == STREAM and a <= m.log_time_ns < b for m in msgs)
+            counts.append(len(msgs))
+            return len(msgs)
+
+        st_ours = over_windows(ours, windows)
+        st_raw = over_windows(lambda a, b: raw_window(mcap_path, a, b), windows)
+        st_ros = over_windows(lambda a, b: rosbags_window(mcap_path, a, b), windows)
+        raw_counts = [raw_window(mcap_path, a, b) for a, b in windows]
+        scan = None if args.no_scan else C.timed(lambda: full_scan(mcap_path))
+        summary = C.repeat(lambda: _summary(mcap_path), 5)
+        if args.profile:
+            print("\ncProfile of one window read (ours):")
+            C.profile(lambda: ours(*windows[len(windows) // 2]))
+
+    ok = st_ours.mean <= TARGET_S and st_ours.max <= TARGET_S
+    rows = [
+        ["ours: ds.messages, mean", C.fmt_s(st_ours.mean), C.fmt_s(st_ours.cpu_mean), f"≤ {TARGET_S * 1e3:g} ms",
+         "-", "-", C.verdict(st_ours.mean <= TARGET_S)],
+        ["ours: ds.messages, max", C.fmt_s(st_ours.max), "-", f"≤ {TARGET_S * 1e3:g} ms", "-", "-",
+         C.verdict(st_ours.max <= TARGET_S)],
+        ["raw mcap window, no decode (ref.)", C.fmt_s(st_raw.mean), C.fmt_s(st_raw.cpu_mean), "-", C.fmt_s(st_raw.mean),
+         C.fmt_ratio(C.speedup(st_raw.mean, st_ours.mean)), "-"],
+        ["rosbags Reader window + deserialize", C.fmt_s(st_ros.mean), C.fmt_s(st_ros.cpu_mean), "-", C.fmt_s(st_ros.mean),
+         C.fmt_ratio(C.speedup(st_ros.mean, st_ours.mean)), "-"],
+    ]
+    if scan is not None:
+        rows.append([f"full scan of {TOPIC} (mcap)", C.fmt_s(scan.wall_s), C.fmt_s(scan.cpu_s), "-", C.fmt_s(scan.wall_s),
+                     C.fmt_ratio(C.speedup(scan.wall_s, st_ours.mean)), "-"])
+    rows.append(["  (mcap get_summary alone)", C.fmt_s(summary.median), C.fmt_s(summary.cpu_median), "-", "-", "-", "-"])
+    C.print_table(f"{TOPIC}: {statistics.fmean(counts):.0f} messages per window "
+                  f"(raw mcap: {statistics.fmean(raw_counts):.0f}); full topic {scan.result if scan else '?'} messages",
+                  C.RESULT_HEADER, rows)
+    print(f"target met (mean and max ≤ {TARGET_S * 1e3:g} ms): {'yes' if ok else 'NO'}; "
+          f"per-window ms: {', '.join(f'{t * 1e3:.0f}' for t in st_ours.walls)}")
+
+
+def _summary(path: Path) -> Any:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return make_reader(f).get_summary()
+
+
+if __name__ == "__main__":
+    C.run(main)

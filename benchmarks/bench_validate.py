@@ -1,0 +1,83 @@
+"""``validate_dataset`` on the two-participant session: seconds and messages per second.
+
+No target in the issue (a useful extra). The dataset is written through the public writer
+(``DatasetWriter`` + ``SessionWriter.add_stream``, default 10 minutes), then validated
+``--repeat`` times. Throughput is the session's stream messages (the samples the MCAP check
+decodes and compares; the /tf mirror is read but not checked) per second.
+
+Baseline, the floor of any validator that reads everything: one pass of ``mcap``'s reader
+with CRC checks over the stream topics (no decoding), plus ``pyarrow.parquet.read_table`` of
+every table and a sha256 of every file. speedup = baseline / ours (< 1: validation costs more
+than just reading the bytes).
+
+    /work/venv/bin/python benchmarks/bench_validate.py
+    /work/venv/bin/python benchmarks/bench_validate.py --minutes 1
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import _common as C
+import pyarrow.parquet as pq
+
+import gazelog
+from gazelog.formats.content import file_sha256
+from gazelog.formats.validate import validate_dataset
+
+
+def read_everything(root: Path, ds: Any) -> int:
+    from mcap.reader import make_reader
+
+    sess = ds.session(C.SESSION_ID)
+    n = 0
+    for f in sess.files:
+        file_sha256(root / f["path"])
+        if f["role"] == "table":
+            pq.read_table(root / f["path"])
+    with open(root / sess.mcap, "rb") as fh:
+        for _ in make_reader(fh, validate_crcs=True).iter_messages(topics=[s.topic for s in sess.streams]):
+            n += 1
+    return n
+
+
+def main() -> None:
+    p = C.parser(__doc__.splitlines()[0], minutes=10)
+    p.add_argument("--repeat", type=int, default=3, help="timed validations (default 3); median reported")
+    p.add_argument("--profile", action="store_true", help="cProfile one validation")
+    args = p.parse_args()
+    duration = args.minutes * 60
+    print(f"validate_dataset, {args.minutes:g}-minute two-participant session (seed {args.seed})")
+
+    with C.scratch(args.tmp, "gazelog-bench-validate-") as root:
+        ds_root = root / "dataset"
+        w = C.timed(lambda: C.write_dataset(ds_root, duration, args.seed))
+        ds = gazelog.open_dataset(ds_root)
+        sess = ds.session(C.SESSION_ID)
+        messages = sum(s.sample_count for s in sess.streams)
+        size = C.dir_size(ds_root)
+        print(f"dataset written in {C.fmt_s(w.wall_s)}: {messages:,} stream messages "
+              f"(+{w.result['tf_messages']:,} /tf), {len(sess.files)} files, {C.fmt_bytes(size)}")
+        ours = C.repeat(lambda: validate_dataset(ds_root), args.repeat, warmup=0)
+        report = ours.result
+        base = C.repeat(lambda: read_everything(ds_root, ds), args.repeat, warmup=0)
+        if args.profile:
+            print("\ncProfile of validate_dataset (top 20 by own time):")
+            C.profile(lambda: validate_dataset(ds_root), top=20, sort="tottime")
+
+    rows = [
+        ["ours: validate_dataset", C.fmt_s(ours.median), C.fmt_s(ours.cpu_median), "-", C.fmt_s(base.median),
+         C.fmt_ratio(C.speedup(base.median, ours.median)), "-"],
+        ["  throughput", f"{messages / ours.median:,.0f} msg/s", "-", "-", f"{messages / base.median:,.0f} msg/s", "-", "-"],
+        ["baseline: read all (mcap CRC + parquet + sha256)", C.fmt_s(base.median), C.fmt_s(base.cpu_median), "-", "-", "-",
+         "-"],
+    ]
+    C.print_table(f"median of {args.repeat} runs (ours min {C.fmt_s(ours.min)}, max {C.fmt_s(ours.max)})",
+                  C.RESULT_HEADER, rows)
+    print(f"report: valid={report.ok}, {len(report.errors)} errors, {len(report.warnings)} warnings, "
+          f"checked {dict(report.checked)}; baseline read {base.result:,} messages")
+
+
+if __name__ == "__main__":
+    C.run(main)
