@@ -100,6 +100,29 @@ def write_dataset(root: Path, duration_s: float, seed: int = 0, session_id: str 
             "streams": len(arrays)}
 
 
+def build_dataset(root: Path, duration_s: float, seed: int = 0) -> tuple[Timing, dict[str, Any]]:
+    """:func:`write_dataset` in a child process, so that the measuring process starts with a clean
+    heap (as a user's analysis process would); returns the wall/CPU time and the step timings."""
+    import json
+    import resource
+    import subprocess
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    w0 = time.perf_counter()
+    out = subprocess.run([sys.executable, __file__, "write-dataset", str(root), repr(duration_s), str(seed)],
+                         check=True, capture_output=True, text=True)
+    wall = time.perf_counter() - w0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return Timing(wall, cpu), json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def dataset_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--dataset", type=Path, default=None,
+                   help=f"use this existing dataset (session {SESSION_ID!r}, e.g. from "
+                        f"'python benchmarks/_common.py write-dataset DIR SECONDS') instead of writing one")
+
+
 def describe_session(arrays: Sequence[SyntheticStream]) -> str:
     n = sum(len(s.t_ns) for s in arrays)
     tf = sum(len(s.t_ns) for s in arrays if s.kind == "pose")
@@ -276,3 +299,13 @@ def profile(fn: Callable[[], Any], top: int = 15, sort: str = "cumulative") -> N
     out = io.StringIO()
     pstats.Stats(prof, stream=out).strip_dirs().sort_stats(sort).print_stats(top)
     print(out.getvalue())
+
+
+if __name__ == "__main__":
+    # python benchmarks/_common.py write-dataset ROOT DURATION_S [SEED]
+    import json
+
+    if len(sys.argv) < 4 or sys.argv[1] != "write-dataset":
+        sys.exit("usage: python benchmarks/_common.py write-dataset ROOT DURATION_S [SEED]")
+    info = write_dataset(Path(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]) if len(sys.argv) > 4 else 0)
+    print(json.dumps(info))

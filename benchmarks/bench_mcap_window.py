@@ -4,14 +4,16 @@ Target (the issue): reading a 10 s window of one topic from a 60-minute session'
 most 100 ms.
 
 The dataset is written through the public writer (``DatasetWriter`` + ``SessionWriter.add_stream``,
-a two-participant session of ``--minutes`` minutes; 60 minutes takes a minute or two and about
-1 GiB of memory). Then, for ``--windows`` windows spread evenly across the session:
+a two-participant session of ``--minutes`` minutes; 60 minutes takes about 35 s and 2.3 GiB of
+memory) in a child process, so the measuring process starts with a clean heap; ``--dataset DIR``
+reuses one written before. Then, for ``--windows`` windows spread evenly across the session:
 
 * ours: ``list(ds.messages(session, streams=['p1/gaze'], start_ns=a, stop_ns=a + 10 s))`` on a
   dataset opened once with ``gazelog.open_dataset`` (the MCAP file is opened, and its summary
   read, by every call, as the API does), records decoded;
 * raw mcap window (reference): ``mcap``'s ``make_reader(f).iter_messages(topics, starting_at,
-  ending_before)`` on the same file, no decoding: what the library underneath costs;
+  ending_before)`` on the same file, no decoding: what the library underneath costs; and the
+  same on a reader kept open (summary parsed once): what is left without the summary;
 * rosbags window (baseline): ``rosbags.rosbag2.Reader`` on the same .mcap, the same window,
   each message deserialised with ``deserialize_cdr``;
 * full scan (baseline): one linear read of the whole topic with ``mcap``'s reader, no decoding.
@@ -24,6 +26,7 @@ Reported: mean and max over the windows; speedup = baseline / our mean.
 
 from __future__ import annotations
 
+import gc
 import statistics
 from collections.abc import Callable
 from pathlib import Path
@@ -78,18 +81,22 @@ def main() -> None:
     p.add_argument("--window-s", type=float, default=10.0, help="window length in seconds (default 10)")
     p.add_argument("--no-scan", action="store_true", help="skip the full-scan baseline")
     p.add_argument("--profile", action="store_true", help="cProfile one window read and print where time goes")
+    C.dataset_arg(p)
     args = p.parse_args()
     duration = args.minutes * 60
     print(f"MCAP window read, {args.minutes:g}-minute two-participant session (seed {args.seed}), "
           f"{args.windows} windows of {args.window_s:g} s of {TOPIC}")
 
     with C.scratch(args.tmp, "gazelog-bench-window-") as root:
-        ds_root = root / "dataset"
-        w = C.timed(lambda: C.write_dataset(ds_root, duration, args.seed))
-        info = w.result
-        print(f"dataset written in {C.fmt_s(w.wall_s)} (cpu {C.fmt_s(w.cpu_s)}; synthesis {C.fmt_s(info['synth_s'])}, "
-              f"add_stream {C.fmt_s(info['add_s'])}, commit {C.fmt_s(info['commit_s'])}): "
-              f"{info['samples']:,} samples + {info['tf_messages']:,} /tf")
+        if args.dataset is not None:
+            ds_root = args.dataset
+            print(f"existing dataset {ds_root} (--minutes ignored)")
+        else:
+            ds_root = root / "dataset"
+            w, info = C.build_dataset(ds_root, duration, args.seed)
+            print(f"dataset written in {C.fmt_s(w.wall_s)} in a child process (cpu {C.fmt_s(w.cpu_s)}; synthesis "
+                  f"{C.fmt_s(info['synth_s'])}, add_stream {C.fmt_s(info['add_s'])}, commit {C.fmt_s(info['commit_s'])}): "
+                  f"{info['samples']:,} samples + {info['tf_messages']:,} /tf")
         opened = C.timed(lambda: gazelog.open_dataset(ds_root))
         ds = opened.result
         sess = ds.session(C.SESSION_ID)
@@ -111,7 +118,19 @@ def main() -> None:
             return len(msgs)
 
         st_ours = over_windows(ours, windows)
+        gc.disable()  # diagnostic: how much of the spread is the cyclic garbage collector
+        try:
+            st_nogc = over_windows(ours, windows)
+        finally:
+            gc.enable()
         st_raw = over_windows(lambda a, b: raw_window(mcap_path, a, b), windows)
+        with open(mcap_path, "rb") as fh:
+            from mcap.reader import make_reader
+
+            kept = make_reader(fh)
+            kept.get_summary()
+            st_cached = over_windows(lambda a, b: sum(1 for _ in kept.iter_messages(
+                topics=[TOPIC], starting_at=a, ending_before=b)), windows)
         st_ros = over_windows(lambda a, b: rosbags_window(mcap_path, a, b), windows)
         raw_counts = [raw_window(mcap_path, a, b) for a, b in windows]
         scan = None if args.no_scan else C.timed(lambda: full_scan(mcap_path))
@@ -126,8 +145,12 @@ def main() -> None:
          "-", "-", C.verdict(st_ours.mean <= TARGET_S)],
         ["ours: ds.messages, max", C.fmt_s(st_ours.max), "-", f"≤ {TARGET_S * 1e3:g} ms", "-", "-",
          C.verdict(st_ours.max <= TARGET_S)],
+        [f"  (ours, gc disabled; max {C.fmt_s(st_nogc.max)})", C.fmt_s(st_nogc.mean), C.fmt_s(st_nogc.cpu_mean), "-",
+         "-", "-", "-"],
         ["raw mcap window, no decode (ref.)", C.fmt_s(st_raw.mean), C.fmt_s(st_raw.cpu_mean), "-", C.fmt_s(st_raw.mean),
          C.fmt_ratio(C.speedup(st_raw.mean, st_ours.mean)), "-"],
+        ["raw mcap window, summary cached (ref.)", C.fmt_s(st_cached.mean), C.fmt_s(st_cached.cpu_mean), "-",
+         C.fmt_s(st_cached.mean), C.fmt_ratio(C.speedup(st_cached.mean, st_ours.mean)), "-"],
         ["rosbags Reader window + deserialize", C.fmt_s(st_ros.mean), C.fmt_s(st_ros.cpu_mean), "-", C.fmt_s(st_ros.mean),
          C.fmt_ratio(C.speedup(st_ros.mean, st_ours.mean)), "-"],
     ]

@@ -34,17 +34,22 @@ def main() -> None:
     p = C.parser(__doc__.splitlines()[0], minutes=10)
     p.add_argument("--repeat", type=int, default=30, help="timed reads of each kind (default 30)")
     p.add_argument("--profile", action="store_true", help="cProfile one ds.table column read")
+    C.dataset_arg(p)
     args = p.parse_args()
     duration = args.minutes * 60
     print(f"Parquet column read, {args.minutes:g}-minute two-participant session (seed {args.seed})")
 
     with C.scratch(args.tmp, "gazelog-bench-column-") as root:
-        ds_root = root / "dataset"
-        w = C.timed(lambda: C.write_dataset(ds_root, duration, args.seed))
+        if args.dataset is not None:
+            ds_root = args.dataset
+        else:
+            ds_root = root / "dataset"
+            w, _ = C.build_dataset(ds_root, duration, args.seed)
+            print(f"dataset written in {C.fmt_s(w.wall_s)} (child process)")
         ds = gazelog.open_dataset(ds_root)
         path = ds_root / table_dir(KIND, C.SESSION_ID) / TABLE_FILE
         meta = pq.read_metadata(path)
-        print(f"dataset written in {C.fmt_s(w.wall_s)}; {KIND} table: {meta.num_rows:,} rows, "
+        print(f"{KIND} table: {meta.num_rows:,} rows, "
               f"{meta.num_row_groups} row groups, {C.fmt_bytes(path.stat().st_size)}")
 
         n = args.repeat

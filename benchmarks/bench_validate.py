@@ -46,19 +46,24 @@ def main() -> None:
     p = C.parser(__doc__.splitlines()[0], minutes=10)
     p.add_argument("--repeat", type=int, default=3, help="timed validations (default 3); median reported")
     p.add_argument("--profile", action="store_true", help="cProfile one validation")
+    C.dataset_arg(p)
     args = p.parse_args()
     duration = args.minutes * 60
     print(f"validate_dataset, {args.minutes:g}-minute two-participant session (seed {args.seed})")
 
     with C.scratch(args.tmp, "gazelog-bench-validate-") as root:
-        ds_root = root / "dataset"
-        w = C.timed(lambda: C.write_dataset(ds_root, duration, args.seed))
+        if args.dataset is not None:
+            ds_root = args.dataset
+        else:
+            ds_root = root / "dataset"
+            w, _ = C.build_dataset(ds_root, duration, args.seed)
+            print(f"dataset written in {C.fmt_s(w.wall_s)} (child process)")
         ds = gazelog.open_dataset(ds_root)
         sess = ds.session(C.SESSION_ID)
         messages = sum(s.sample_count for s in sess.streams)
         size = C.dir_size(ds_root)
-        print(f"dataset written in {C.fmt_s(w.wall_s)}: {messages:,} stream messages "
-              f"(+{w.result['tf_messages']:,} /tf), {len(sess.files)} files, {C.fmt_bytes(size)}")
+        tf = sum(s.sample_count for s in sess.streams if s.kind == "pose")
+        print(f"{messages:,} stream messages (+{tf:,} /tf), {len(sess.files)} files, {C.fmt_bytes(size)}")
         ours = C.repeat(lambda: validate_dataset(ds_root), args.repeat, warmup=0)
         report = ours.result
         base = C.repeat(lambda: read_everything(ds_root, ds), args.repeat, warmup=0)

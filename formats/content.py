@@ -33,7 +33,7 @@ def _list_bytes(values: Iterable[Any]) -> bytes:
     parts = []
     for v in values:
         arr = np.asarray(v, dtype="<f8")
-        parts.append(np.uint32(arr.size).tobytes() + _float_bytes(arr))
+        parts.append(np.array([arr.size], dtype="<u4").tobytes() + _float_bytes(arr))
     return b"".join(parts)
 
 

@@ -21,6 +21,11 @@ from gazelog.frames import check_unit_quaternions
 from gazelog.timebase import NS_PER_S, check_times
 
 STREAM_ID = re.compile(r"^[a-z0-9][a-z0-9_.-]*(/[a-z0-9][a-z0-9_.-]*)*$")
+STREAM_ID_MAX = 200
+#: ``builtin_interfaces/Time`` stores seconds as int32: the format ends on 2038-01-19T03:14:07Z.
+MAX_TIME_NS = (2**31 - 1) * NS_PER_S
+#: A stream's measured rate may differ from its nominal rate by this fraction (the validator's rule too).
+RATE_TOLERANCE = 0.05
 FRAME_ID = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_./-]*$")
 UNIT_TOLERANCE = 1e-6
 
@@ -97,6 +102,8 @@ def _list_column(where: str, value: Any, n: int, width: int) -> list[tuple[float
     out = []
     for i, row in enumerate(seq):
         arr = np.asarray(row, dtype=np.float64).ravel()
+        if np.isinf(arr).any():
+            raise InvalidDataError(f"{where}[{i}]", found=arr.tolist(), expected="finite numbers or NaN")
         if arr.size not in (0, width):
             raise InvalidDataError(f"{where}[{i}]", found=f"{arr.size} values", expected=f"{width} (one per joint) or 0")
         out.append(tuple(float(x) for x in arr))
@@ -123,7 +130,7 @@ def prepare_stream(
     """Check a stream's arrays against the rules of its kind; raise :class:`InvalidDataError`."""
     spec = kind_spec(kind)
     where = f"stream {stream_id!r}"
-    if not isinstance(stream_id, str) or not STREAM_ID.match(stream_id):
+    if not isinstance(stream_id, str) or not STREAM_ID.match(stream_id) or len(stream_id) > STREAM_ID_MAX:
         raise InvalidDataError("stream id", found=repr(stream_id), expected=f"a name matching {STREAM_ID.pattern}")
     if not FRAME_ID.match(frame_id):
         raise InvalidDataError(f"{where} frame_id", found=repr(frame_id), expected=f"matching {FRAME_ID.pattern}")
@@ -133,6 +140,9 @@ def prepare_stream(
         raise InvalidDataError(f"{where} rate_hz", found=rate_hz, expected="a positive rate or None")
     t = check_times(t_ns, f"{where} t_ns", strict=spec.sampled)
     n = len(t)
+    if n and t[-1] > MAX_TIME_NS:
+        raise InvalidDataError(f"{where} t_ns[{n - 1}]", found=int(t[-1]), expected=f"a time before {MAX_TIME_NS} ns (2038-01-19)")
+    check_metadata(f"{where} metadata", metadata or {})
     if t_device_ns is None:
         t_dev = t.copy()
     else:
@@ -162,12 +172,31 @@ def prepare_stream(
         else:
             cols[col.name] = _list_column(cw, v, n, len(joints))
     _check_kind_rules(spec, where, cols)
-    return StreamData(
+    data = StreamData(
         spec=spec, id=stream_id, t_ns=t, t_device_ns=t_dev, columns=cols, device=device, clock=clock,
         frame_id=frame_id, participant=participant, rate_hz=rate_hz,
         child_frame_id=child_frame_id if child_frame_id is not None else (stream_id if spec.kind is StreamKind.POSE else None),
         joints=tuple(joints), derived_from=tuple(derived_from), metadata=dict(metadata or {}),
     )
+    check_rate(f"{where} rate_hz", data.rate_hz, data.measured_rate_hz)
+    return data
+
+
+def check_metadata(where: str, metadata: Mapping[str, Any]) -> None:
+    """Manifest metadata holds JSON scalars only (string keys; string, number, boolean or null values)."""
+    for key, value in metadata.items():
+        if not isinstance(key, str):
+            raise InvalidDataError(where, found=repr(key), expected="string keys")
+        if not (value is None or isinstance(value, str | bool | int | float)):
+            raise InvalidDataError(f"{where}[{key!r}]", found=type(value).__name__, expected="a string, number, boolean or null")
+        if isinstance(value, float) and not np.isfinite(value):
+            raise InvalidDataError(f"{where}[{key!r}]", found=value, expected="a finite number (JSON has no NaN)")
+
+
+def check_rate(where: str, rate_hz: float | None, measured_hz: float | None) -> None:
+    if rate_hz and measured_hz and abs(measured_hz - rate_hz) > RATE_TOLERANCE * rate_hz:
+        raise InvalidDataError(where, found=f"a measured rate of {measured_hz:.3f} Hz",
+                               expected=f"within {RATE_TOLERANCE:.0%} of the nominal {rate_hz:g} Hz")
 
 
 def _first_bad(where: str, mask: npt.NDArray[np.bool_], values: Any, expected: str) -> None:
@@ -193,6 +222,8 @@ def _check_kind_rules(spec: KindSpec, where: str, cols: dict[str, Any]) -> None:
         bad = ~np.isnan(norm) & (np.abs(norm - 1.0) > UNIT_TOLERANCE)
         _first_bad(f"{where} direction norm", bad, norm, "a unit direction (or NaN)")
     elif kind is StreamKind.PUPIL:
+        mc = cols["model_confidence"]
+        _first_bad(f"{where} column 'model_confidence'", ~np.isnan(mc) & ((mc < 0) | (mc > 1)), mc, "in [0, 1] or NaN")
         e = cols["eye_id"]
         _first_bad(f"{where} column 'eye_id'", (e != 0) & (e != 1), e, "0 (eye0, right) or 1 (eye1, left)")
     elif kind is StreamKind.VIDEO_FRAME:
@@ -203,6 +234,8 @@ def _check_kind_rules(spec: KindSpec, where: str, cols: dict[str, Any]) -> None:
         for name in ("width_px", "height_px"):
             _first_bad(f"{where} column {name!r}", cols[name] <= 0, cols[name], "a positive size")
     elif kind is StreamKind.LABEL:
+        fi = cols["frame_index"]
+        _first_bad(f"{where} column 'frame_index'", fi < 0, fi, "a world-frame index >= 0")
         cues = cols["cue"]
         bad = np.array([c not in CUE_VALUES for c in cues], dtype=bool)
         _first_bad(f"{where} column 'cue'", bad, cues, f"one of {sorted(CUE_VALUES)}")

@@ -17,6 +17,7 @@ from gazelog.errors import ManifestError, NotADatasetError, UnsupportedVersionEr
 FORMAT_NAME = "gazelog"
 FORMAT_VERSION = "1.0"
 FORMAT_MAJOR = 1
+FORMAT_MINOR = 0
 MANIFEST_NAME = "gazelog.json"
 
 
@@ -158,11 +159,29 @@ def manifest_schema() -> dict[str, Any]:
     return schema
 
 
-def schema_problems(data: Any) -> list[tuple[str, Any, str]]:
-    """Every schema violation as (JSON pointer, value found, what was expected)."""
+def _open_schema(node: Any) -> Any:
+    """The schema with every ``additionalProperties: false`` lifted (for newer minor versions)."""
+    if isinstance(node, dict):
+        return {k: _open_schema(v) for k, v in node.items() if not (k == "additionalProperties" and v is False)}
+    if isinstance(node, list):
+        return [_open_schema(v) for v in node]
+    return node
+
+
+@cache
+def _validator(strict: bool) -> Any:
     from jsonschema import Draft202012Validator
 
-    validator = Draft202012Validator(manifest_schema())
+    return Draft202012Validator(manifest_schema() if strict else _open_schema(manifest_schema()))
+
+
+def schema_problems(data: Any, *, allow_unknown_fields: bool = False) -> list[tuple[str, Any, str]]:
+    """Every schema violation as (JSON pointer, value found, what was expected).
+
+    A manifest of a newer minor version may carry optional fields this version does not
+    know: with ``allow_unknown_fields`` they are ignored instead of reported.
+    """
+    validator = _validator(not allow_unknown_fields)
     out = []
     for err in sorted(validator.iter_errors(data), key=lambda e: list(e.absolute_path)):
         pointer = "/" + "/".join(str(p) for p in err.absolute_path)
@@ -187,6 +206,21 @@ def consistency_problems(data: dict[str, Any]) -> list[tuple[str, Any, str]]:
             if p not in known:
                 out.append((f"{at}/participants", p, f"one of the study's participants {sorted(known)}"))
         clocks = {c["id"] for c in s["clocks"]}
+        if len(clocks) != len(s["clocks"]):
+            out.append((f"{at}/clocks", [c["id"] for c in s["clocks"]], "clock ids used once per session"))
+        for k, c in enumerate(s["clocks"]):
+            segs = c["segments"]
+            for m, seg in enumerate(segs):
+                if seg["sync_start_ns"] >= seg["sync_stop_ns"]:
+                    out.append((f"{at}/clocks/{k}/segments/{m}", seg["sync_stop_ns"], "sync_stop_ns > sync_start_ns"))
+                if m and seg["sync_start_ns"] < segs[m - 1]["sync_stop_ns"]:
+                    out.append((f"{at}/clocks/{k}/segments/{m}", seg["sync_start_ns"],
+                                "segments sorted by time and not overlapping"))
+        listed = {f["path"]: f for f in s["files"]}
+        if listed.get(s["mcap"], {}).get("role") != "mcap":
+            out.append((f"{at}/mcap", s["mcap"], "a file listed in the session's files with role 'mcap'"))
+        table_kinds = {f.get("kind") for f in s["files"] if f["role"] == "table"}
+        stream_ids = {st["id"] for st in s["streams"]}
         ids: set[str] = set()
         topics: set[str] = set()
         for j, st in enumerate(s["streams"]):
@@ -203,6 +237,15 @@ def consistency_problems(data: dict[str, Any]) -> list[tuple[str, Any, str]]:
                 out.append((f"{sat}/participant", st["participant"], "a participant of the session"))
             if st["sample_count"] and not st["start_ns"] < st["stop_ns"]:
                 out.append((f"{sat}/stop_ns", st["stop_ns"], f"> start_ns {st['start_ns']}"))
+            if st["kind"] not in table_kinds:
+                out.append((f"{sat}/kind", st["kind"], "a table file of that kind in the session's files"))
+            if st.get("video") is not None and listed.get(st["video"], {}).get("role") != "video_mcap":
+                out.append((f"{sat}/video", st["video"], "a file listed with role 'video_mcap'"))
+            if st["kind"] == "joint_state" and not st.get("joints"):
+                out.append((f"{sat}/joints", st.get("joints"), "the joint names of a joint_state stream"))
+            for ref in st.get("derived_from", []):
+                if ref not in stream_ids:
+                    out.append((f"{sat}/derived_from", ref, "a stream of the same session"))
     return out
 
 
@@ -226,7 +269,9 @@ def load_manifest(root: Path) -> Manifest:
         raise ManifestError(path, pointer="/format_version", found=version, expected="a MAJOR.MINOR version")
     if int(major) > FORMAT_MAJOR:
         raise UnsupportedVersionError(path, found=version, supported=str(FORMAT_MAJOR))
-    problems = schema_problems(data) or consistency_problems(data)
+    minor = version.split(".", 1)[1] if "." in version else "0"
+    newer_minor = int(major) == FORMAT_MAJOR and minor.isdigit() and int(minor) > FORMAT_MINOR
+    problems = schema_problems(data, allow_unknown_fields=newer_minor) or consistency_problems(data)
     if problems:
         pointer, found, expected = problems[0]
         raise ManifestError(path, pointer=pointer, found=found, expected=expected)

@@ -158,8 +158,10 @@ def camera_info_cdr(intr: CameraIntrinsics, t_ns: int, frame_id: str) -> bytes:
     ts = typestore()
     t = ts.types
     k = np.asarray(intr.camera_matrix, dtype=np.float64).reshape(9)
-    p = np.zeros(12)
-    p[[0, 1, 2, 4, 5, 6, 10]] = [k[0], k[1], k[2], k[3], k[4], k[5], 1.0]
+    # Projection of the unrectified camera: P = [K | 0].
+    p = np.zeros((3, 4))
+    p[:, :3] = k.reshape(3, 3)
+    p = p.reshape(12)
     sec, nanosec = divmod(t_ns, 1_000_000_000)
     msg = t["sensor_msgs/msg/CameraInfo"](
         header=t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame_id),

@@ -57,7 +57,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "demo":
             return _demo(args, out, err)
     except GazelogError as exc:
-        err.print(f"error: {exc}", markup=False, highlight=False)
+        # soft_wrap: one line per error, never a file path broken at the console width.
+        err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
         return exc.exit_code
     except KeyboardInterrupt:
         err.print("error: interrupted", markup=False)
@@ -67,11 +68,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _print_report(report: ValidationReport, out: Console) -> None:
     for p in report.problems:
-        out.print(f"{p.severity}: {p.file}: {p.where}: {p.message}", markup=False, highlight=False)
+        out.print(f"{p.severity}: {p.file}: {p.where}: {p.message}", markup=False, highlight=False, soft_wrap=True)
     checked = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in report.checked.items())
     verdict = "valid" if report.ok else "INVALID"
     out.print(f"{report.dataset}: {verdict} ({len(report.errors)} errors, {len(report.warnings)} warnings; "
-              f"checked {checked or 'nothing'})", markup=False, highlight=False)
+              f"checked {checked or 'nothing'})", markup=False, highlight=False, soft_wrap=True)
 
 
 def _validate(args: argparse.Namespace, out: Console) -> int:

@@ -93,11 +93,11 @@ def _align_stream(st: StreamInfo, table: Any, ticks: np.ndarray[Any, Any], gap: 
         values = _column_values(table, col)
         if col.type is ColumnType.FLOAT64_LIST:
             mat = np.array([v if len(v) else [np.nan] * len(st.joints) for v in values], dtype=np.float64)
-            res = resample(t, mat, ticks, Interp.LINEAR, max_gap_ns=gap)
             for j, joint in enumerate(st.joints):
-                out[f"{prefix}{col.name}[{joint}]"] = res.values[:, j]
+                # Joint by joint: a NaN of one joint must not blank the others.
+                out[f"{prefix}{col.name}[{joint}]"] = resample(t, mat[:, j], ticks, hold, max_gap_ns=gap).values
         elif col.type is ColumnType.FLOAT64:
-            out[prefix + col.name] = resample(t, values, ticks, Interp.LINEAR, max_gap_ns=gap).values
+            out[prefix + col.name] = resample(t, values, ticks, hold, max_gap_ns=gap).values
         else:
             method = hold if hold is Interp.PREVIOUS else Interp.NEAREST
             out[prefix + col.name] = resample(t, values, ticks, method, max_gap_ns=gap, fill=_fill(col)).values

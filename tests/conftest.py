@@ -27,7 +27,7 @@ from gazelog.clock import ClockModel, ClockSegment
 from gazelog.cues import CUE_VALUES
 from gazelog.formats.kinds import StreamKind
 from gazelog.formats.manifest import MANIFEST_NAME
-from gazelog.formats.writer import DatasetWriter, SessionWriter
+from gazelog.formats.writer import STAGING, DatasetWriter, SessionWriter
 from gazelog.synthetic import START_NS, write_synthetic_session
 from gazelog.timebase import NS_PER_S
 
@@ -333,12 +333,16 @@ def dataset_copy(fixture_dataset: FixtureDataset, tmp_path: Path) -> Path:
 
 # -- helpers on dataset folders ---------------------------------------------------------------
 def snapshot(root: Path) -> dict[str, str]:
-    """Every file under ``root`` (relative path → sha256), the lock file excluded."""
-    return {
-        p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(root.rglob("*"))
-        if p.is_file() and p.name != ".gazelog.lock"
-    }
+    """Every file (relative path → sha256) and every partition or session folder (→ ``"dir"``) under
+    ``root``; the lock file is left out, and so are empty per-kind folders such as ``tables/label``."""
+    out: dict[str, str] = {}
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root).as_posix()
+        if p.is_file() and p.name != ".gazelog.lock":
+            out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
+        elif p.is_dir() and (p.name.startswith("session=") or p.parent.name == "sessions" or p.name == STAGING):
+            out[rel] = "dir"
+    return out
 
 
 def read_manifest(root: Path) -> dict[str, Any]:

@@ -256,7 +256,8 @@ def test_fixed_layout_matches_its_payloads_only() -> None:
     changed[offset : offset + 8] = np.float64(0.123).tobytes()
     assert layout.matches(bytes(changed))
     other = StreamCodec(d.spec, "x" * len(d.frame_id)).layout
-    assert other is not None and other.size == layout.size
+    assert other is not None
+    assert other.size == layout.size
     assert not other.matches(payloads[0])
     assert not layout.matches(payloads[0][:-1])
     assert not layout.matches(payloads[0] + b"\x00")
@@ -334,9 +335,9 @@ def test_fixed_layout_decode_raises_value_error_on_truncation(kind: StreamKind) 
     codec = codec_of(d)
     payload = encode(d)[0]
     for n in (0, 4, len(payload) // 2, len(payload) - 1):
-        with pytest.raises(ValueError):
+        with pytest.raises(ValueError, match=rf"^{n}-byte message, expected {len(payload)} bytes$"):
             codec.decode(payload[:n])
-        with pytest.raises(ValueError):
+        with pytest.raises(ValueError, match=rf"^{n}-byte message"):
             codec.decode_columns([payload, payload[:n]])
 
 
@@ -361,10 +362,12 @@ def test_pose_fixed_layout_round_trip(rows: list[Any], frame_id: str) -> None:
     codec = codec_of(d)
     payloads = encode(d)
     for i, p in enumerate(payloads):
-        assert codec.layout is not None and codec.layout.matches(p)
+        assert codec.layout is not None
+        assert codec.layout.matches(p)
         rec = codec.decode(p, 42)
         assert rec == (int(t[i]), 42, *(float(d.columns[k][i]) for k in ("x_m", "y_m", "z_m", "qx", "qy", "qz", "qw")))
-        assert rosbags_bytes(TS.deserialize_cdr(p, "geometry_msgs/msg/PoseStamped"), "geometry_msgs/msg/PoseStamped") == p
+        msg = TS.deserialize_cdr(p, "geometry_msgs/msg/PoseStamped")
+        assert rosbags_bytes(msg, "geometry_msgs/msg/PoseStamped") == p
     out = codec.decode_columns(payloads)
     assert np.array_equal(out["t_ns"], t)
     assert np.array_equal(out["qw"], d.columns["qw"])
@@ -386,7 +389,8 @@ def test_event_strings_round_trip(texts: list[tuple[str, str, str]]) -> None:
     for i, p in enumerate(payloads):
         rec = codec.decode(p)
         assert (rec.category, rec.label, rec.payload_json) == texts[i]
-        assert rec.t_ns == int(t[i]) and rec.duration_ns == 7 * i
+        assert rec.t_ns == int(t[i])
+        assert rec.duration_ns == 7 * i
         msg = T["gazelog_msgs/msg/Event"](header=header(int(t[i]), "world"), t_device_ns=int(t[i]),
                                           duration_ns=7 * i, category=texts[i][0], label=texts[i][1],
                                           payload_json=texts[i][2])
@@ -397,4 +401,5 @@ def test_event_strings_round_trip(texts: list[tuple[str, str, str]]) -> None:
 def test_builders_cover_every_kind() -> None:
     assert set(STREAMS) == set(StreamKind)
     s = build_stream(StreamKind.EVENT, 5, 1)
-    assert np.all(np.diff(s.t_ns) >= 0) and s.t_ns[2] == s.t_ns[1]
+    assert np.all(np.diff(s.t_ns) >= 0)
+    assert s.t_ns[2] == s.t_ns[1]

@@ -78,8 +78,10 @@ def test_multi_segment_model_with_a_reset() -> None:
     assert np.all(np.diff(s) > 0)
     assert s[: len(d_a)].tolist() == model.segments[0].to_sync(d_a).tolist()
     assert s[len(d_a) :].tolist() == model.segments[1].to_sync(d_b).tolist()
-    assert s[0] == EPOCH and s[len(d_a)] == EPOCH + 10 * NS_PER_S
-    assert np.all(s[: len(d_a)] < EPOCH + 10 * NS_PER_S) and np.all(s[len(d_a) :] >= EPOCH + 10 * NS_PER_S)
+    assert s[0] == EPOCH
+    assert s[len(d_a)] == EPOCH + 10 * NS_PER_S
+    assert np.all(s[: len(d_a)] < EPOCH + 10 * NS_PER_S)
+    assert np.all(s[len(d_a) :] >= EPOCH + 10 * NS_PER_S)
     assert np.abs(model.to_device(s) - d).max() <= 1
     # Naming the segment gives the same answer as the reset detection.
     assert model.to_sync(d_b, segment=1).tolist() == s[len(d_a) :].tolist()
@@ -96,10 +98,12 @@ def test_identity_model() -> None:
     t = EPOCH + np.array([0, 1, 999_999_999], dtype=np.int64)
     s = clock.to_sync(t)
     d = clock.to_device(t)
-    assert s.tolist() == t.tolist() and d.tolist() == t.tolist()
+    assert s.tolist() == t.tolist()
+    assert d.tolist() == t.tolist()
     s[0] = 0  # results are copies
     assert t[0] == EPOCH
-    assert clock.method == "identity" and clock.segments == ()
+    assert clock.method == "identity"
+    assert clock.segments == ()
     # Any time is covered: an identity model has no segments to fall outside of.
     assert clock.to_device([0, 1 << 62]).tolist() == [0, 1 << 62]
 
@@ -107,7 +111,8 @@ def test_identity_model() -> None:
 def test_json_round_trip_and_schema() -> None:
     model, _, _ = reset_model()
     data = json.loads(json.dumps(model.to_json()))
-    assert data["id"] == "eye" and len(data["segments"]) == 2
+    assert data["id"] == "eye"
+    assert len(data["segments"]) == 2
     back = ClockModel.from_json(data)
     assert back == model
     schema = manifest_schema()

@@ -71,15 +71,17 @@ def same(a: Any, b: Any) -> bool:
 
 # -- the manifest --------------------------------------------------------------------------------
 def test_folder_without_manifest_is_not_a_dataset(tmp_path: Path) -> None:
-    with pytest.raises(NotADatasetError, match="no gazelog.json") as info:
+    with pytest.raises(NotADatasetError, match=r"no gazelog\.json") as info:
         gazelog.open_dataset(tmp_path)
     assert info.value.path == tmp_path
     with pytest.raises(NotADatasetError, match="not a folder"):
         gazelog.open_dataset(tmp_path / "absent")
 
 
-@pytest.mark.parametrize(("text", "match"), [("{not json", "not valid JSON"), ('{"format": "rosbag"}', "found 'rosbag'"),
-                                             ("[1, 2]", "found 'list'")])
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [("{not json", "not valid JSON"), ('{"format": "rosbag"}', "found 'rosbag'"), ("[1, 2]", "found 'list'")],
+)
 def test_foreign_manifest_is_not_a_dataset(tmp_path: Path, text: str, match: str) -> None:
     (tmp_path / "gazelog.json").write_text(text, encoding="utf-8")
     with pytest.raises(NotADatasetError, match=match):
@@ -121,7 +123,7 @@ def _session_index(data: dict[str, Any], sid: str) -> int:
     ],
 )
 def test_schema_and_consistency_violations_name_the_json_pointer(
-    fixture_dataset: FixtureDataset, tmp_path: Path, field: str, value: Any, pointer_tail: str, expected: str
+    fixture_dataset: FixtureDataset, tmp_path: Path, *, field: str, value: Any, pointer_tail: str, expected: str
 ) -> None:
     root = manifest_only(fixture_dataset, tmp_path)
     data = read_manifest(root)
@@ -248,7 +250,8 @@ def test_table_string_and_list_columns_hold_written_values(ds: gazelog.Dataset, 
 
 def test_table_of_a_kind_without_files_is_empty(ds: gazelog.Dataset) -> None:
     df = ds.table("label", sessions=["s01"], columns=["t", "cue"])
-    assert list(df.columns) == ["t", "cue"] and len(df) == 0
+    assert list(df.columns) == ["t", "cue"]
+    assert len(df) == 0
 
 
 # -- messages --------------------------------------------------------------------------------------------
@@ -272,7 +275,8 @@ def test_pose_messages_carry_device_time_from_the_clock_inverse(ds: gazelog.Data
     assert len(msgs) == len(pose.t_ns)
     assert all(isinstance(m.record, PoseRecord) for m in msgs)
     t_dev = np.array([m.record.t_device_ns for m in msgs], dtype=np.int64)
-    assert MOCAP_CLOCK.segments[0].drift_ppm != 0 and MOCAP_CLOCK.segments[0].device_pivot_ns == 0
+    assert MOCAP_CLOCK.segments[0].drift_ppm != 0
+    assert MOCAP_CLOCK.segments[0].device_pivot_ns == 0
     assert np.abs(t_dev - pose.t_device_ns).max() <= 1
     assert [m.record.x_m for m in msgs] == pose.columns["x_m"].tolist()
     assert [m.record.qz for m in msgs] == pose.columns["qz"].tolist()
@@ -313,7 +317,8 @@ def test_tf_and_tf_static_messages_decode(ds: gazelog.Dataset, hand: dict[str, A
     tf = list(ds.messages("h01", topics=["/tf"]))
     assert len(tf) == len(pose.t_ns)
     for i, m in enumerate(tf):
-        assert m.stream is None and m.log_time_ns == int(pose.t_ns[i])
+        assert m.stream is None
+        assert m.log_time_ns == int(pose.t_ns[i])
         (tr,) = m.record.transforms
         assert (tr.header.frame_id, tr.child_frame_id) == ("world", "p1/head")
         assert tr.header.stamp.sec * NS_PER_S + tr.header.stamp.nanosec == int(pose.t_ns[i])
@@ -349,9 +354,11 @@ def test_video_frames_are_decodable_jpegs_one_per_frame(ds: gazelog.Dataset) -> 
     assert [im.t_ns for im in images] == frames["t"].astype("int64").tolist()
     for im in images:
         assert im.format == "jpeg"
-        assert im.data[:2] == b"\xff\xd8" and im.data[-2:] == b"\xff\xd9"
+        assert im.data[:2] == b"\xff\xd8"
+        assert im.data[-2:] == b"\xff\xd9"
         img = cv2.imdecode(np.frombuffer(im.data, np.uint8), cv2.IMREAD_COLOR)
-        assert img is not None and img.shape == (240, 320, 3)
+        assert img is not None
+        assert img.shape == (240, 320, 3)
     # Consecutive frames differ (the scene moves).
     a, b = (cv2.imdecode(np.frombuffer(im.data, np.uint8), cv2.IMREAD_COLOR) for im in images[:2])
     assert np.abs(a.astype(int) - b.astype(int)).mean() > 0.5
@@ -413,7 +420,7 @@ def test_corrupted_data_page_names_the_file(dataset_copy: Path) -> None:
     path = dataset_copy / "tables/pose/session=h01/part-0.parquet"
     orig = path.read_bytes()
     ds = gazelog.open_dataset(dataset_copy)
-    errors = 0
+    named: dict[int, Path | None] = {}
     for i in range(4, len(orig) - 8, 61):
         data = bytearray(orig)
         data[i] ^= 0x5A
@@ -421,9 +428,9 @@ def test_corrupted_data_page_names_the_file(dataset_copy: Path) -> None:
         try:
             ds.table("pose", sessions=["h01"], output="arrow")
         except CorruptFileError as exc:
-            errors += 1
-            assert exc.path == path, (i, str(exc))
-    assert errors > 0
+            named[i] = exc.path
+    assert len(named) > 0
+    assert {i: p for i, p in named.items() if p != path} == {}
 
 
 def test_missing_files(dataset_copy: Path) -> None:
@@ -541,14 +548,15 @@ def test_aligned_rejects_an_empty_window(ds: gazelog.Dataset) -> None:
         ds.aligned("h01", rate_hz=10, start_ns=HAND_START_NS, stop_ns=HAND_START_NS)
 
 
-@pytest.mark.xfail(strict=True, raises=InvalidDataError,
-                   reason="aligned() resamples label streams with Interp.PREVIOUS, which needs strictly increasing "
-                          "times, but labels (an event kind) may share a timestamp")
-def test_aligned_labels_with_shared_timestamps(ds: gazelog.Dataset, hand: dict[str, Any]) -> None:
-    t = hand["p1/labels"].t_ns
-    assert t[1] == t[2]
-    df = ds.aligned("h01", rate_hz=10, streams=["p1/labels"])
-    assert df["p1/labels.valid"].any()
+def test_aligned_labels_sharing_a_time_hold_the_last_written(ds: gazelog.Dataset, hand: dict[str, Any]) -> None:
+    lab = hand["p1/labels"]
+    t = lab.t_ns
+    assert t[1] == t[2] < t[3]
+    df = ds.aligned("h01", rate_hz=1000, streams=["p1/labels"], start_ns=int(t[2]), stop_ns=int(t[3]))
+    assert len(df) > 0
+    assert df["p1/labels.valid"].all()
+    assert set(df["p1/labels.frame_index"]) == {int(lab.columns["frame_index"][2])}
+    assert set(df["p1/labels.source"]) == {lab.columns["source"][2]}
 
 
 def test_fixture_manifest_helpers(fixture_dataset: FixtureDataset) -> None:

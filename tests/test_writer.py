@@ -136,11 +136,13 @@ def _negative_time(s: StreamArrays) -> None:
 
 
 RULES: list[tuple[str, StreamKind, Mutator, str]] = [
-    ("repeated sample time", StreamKind.POSE, _repeat_time(5), r"'new/s' t_ns\[5\]: found .* after .*strictly increasing"),
+    ("repeated sample time", StreamKind.POSE, _repeat_time(5),
+     r"'new/s' t_ns\[5\]: found .* after .*strictly increasing"),
     ("event time going back", StreamKind.EVENT, _time_back(4), r"t_ns\[4\]: .*non-decreasing"),
     ("float times", StreamKind.POSE, _float_times, r"int64 nanoseconds"),
     ("negative time", StreamKind.POSE, _negative_time, r"t_ns\[0\]"),
-    ("nan in pose", StreamKind.POSE, _set("x_m", 7, float("nan")), r"column 'x_m'\[7\]: found nan, expected a finite number$"),
+    ("nan in pose", StreamKind.POSE, _set("x_m", 7, float("nan")),
+     r"column 'x_m'\[7\]: found nan, expected a finite number$"),
     ("inf in gaze", StreamKind.GAZE, _set("norm_x", 3, float("inf")), r"column 'norm_x'\[3\].*finite number or NaN"),
     ("non-unit quaternion", StreamKind.POSE, _scale_quat(3), r"quaternion\[3\]: found norm 1\.001"),
     ("confidence above 1", StreamKind.GAZE, _set("confidence", 2, 1.5), r"column 'confidence'\[2\]: found 1\.5"),
@@ -233,10 +235,16 @@ def test_other_session_level_rules(root: Path) -> None:
 
 def test_exception_inside_session_block_writes_nothing(root: Path) -> None:
     before = snapshot(root)
-    with DatasetWriter(root) as w, pytest.raises(RuntimeError, match="converter failed"):
+
+    def convert(w: DatasetWriter) -> None:
         with w.session("new", participants=["p1"]) as sw:
             build_stream(StreamKind.POSE, N, 3, stream_id="p1/head").add_to(sw)
             raise RuntimeError("converter failed")
+
+    with DatasetWriter(root) as w:
+        with pytest.raises(RuntimeError, match="converter failed"):
+            convert(w)
+        assert_untouched(root, before)
     assert_untouched(root, before)
 
 
@@ -247,7 +255,8 @@ def test_written_values_and_manifest(root: Path) -> None:
     pose, gaze = base_streams()
     st = s.stream("p1/head")
     assert (st.kind, st.topic, st.sample_count, st.participant) == ("pose", "/p1/head", N, "p1")
-    assert st.start_ns == int(pose.t_ns[0]) and st.stop_ns == int(pose.t_ns[-1]) + 1
+    assert st.start_ns == int(pose.t_ns[0])
+    assert st.stop_ns == int(pose.t_ns[-1]) + 1
     assert st.units == {"x_m": "m", "y_m": "m", "z_m": "m"}
     assert st.content_sha256 == content_digest(KINDS[StreamKind.POSE], pose.t_ns, pose.columns)
     assert st.measured_rate_hz == pytest.approx(100.0, rel=1e-9)
@@ -268,7 +277,8 @@ def test_existing_session_needs_overwrite(root: Path) -> None:
         with pytest.raises(SessionExistsError, match="'base' is already in the dataset") as info:
             w.session("base", participants=["p1"])
         assert info.value.exit_code == 3
-        assert w.has_session("base") and not w.has_session("other")
+        assert w.has_session("base")
+        assert not w.has_session("other")
     assert_untouched(root, before)
 
 
@@ -292,7 +302,8 @@ def test_overwrite_replaces_data_and_drops_old_kinds(tmp_path: Path) -> None:
     assert len(ds.table("gaze", sessions=["keep"])) == N
     assert {k: v for k, v in snapshot(root).items() if "keep" in k} == keep_files
     report = validate_dataset(root)
-    assert report.ok and report.warnings == []
+    assert report.ok
+    assert report.warnings == []
 
 
 @pytest.mark.parametrize("overwrite", [True, False], ids=["overwrite", "new-session"])
@@ -460,6 +471,7 @@ def test_manifest_records_provenance_and_clocks(root: Path) -> None:
     prov = s["provenance"]
     assert (prov["converter"], prov["converter_version"]) == ("test.conv", "9.9")
     assert prov["options"] == {"flag": True, "obj": "[1]"}
-    assert prov["sources"][0]["size_bytes"] == 8 and prov["sources"][0]["role"] == "raw"
+    assert prov["sources"][0]["size_bytes"] == 8
+    assert prov["sources"][0]["role"] == "raw"
     assert [c["id"] for c in s["clocks"]] == ["reference"]
     assert json.dumps(s)  # plain JSON all the way down
