@@ -56,8 +56,9 @@ def session_clocks(duration_s: float, seed: int = 0, start_ns: int = START_NS) -
     for pid, _ in PARTICIPANTS:
         uptime_s = float(rng.uniform(1e3, 1e5))
         offset_ns = int((start_ns / NS_PER_S - uptime_s) * NS_PER_S)
-        seg = ClockSegment(start_ns - NS_PER_S, stop_ns + NS_PER_S, offset_ns, float(rng.uniform(-50, 50)),
-                           start_ns - offset_ns)
+        seg = ClockSegment(
+            start_ns - NS_PER_S, stop_ns + NS_PER_S, offset_ns, float(rng.uniform(-50, 50)), start_ns - offset_ns
+        )
         clocks[f"{pid}/pupil"] = ClockModel(f"{pid}/pupil", (seg,), method="truth", description="synthetic Pupil clock")
     return clocks
 
@@ -96,8 +97,14 @@ def write_dataset(root: Path, duration_s: float, seed: int = 0, session_id: str 
     t3 = time.perf_counter()
     samples = sum(len(s.t_ns) for s in arrays)
     tf = sum(len(s.t_ns) for s in arrays if s.kind == "pose")
-    return {"synth_s": t1 - t0, "add_s": t2 - t1, "commit_s": t3 - t2, "samples": samples, "tf_messages": tf,
-            "streams": len(arrays)}
+    return {
+        "synth_s": t1 - t0,
+        "add_s": t2 - t1,
+        "commit_s": t3 - t2,
+        "samples": samples,
+        "tf_messages": tf,
+        "streams": len(arrays),
+    }
 
 
 def build_dataset(root: Path, duration_s: float, seed: int = 0) -> tuple[Timing, dict[str, Any]]:
@@ -109,8 +116,12 @@ def build_dataset(root: Path, duration_s: float, seed: int = 0) -> tuple[Timing,
 
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     w0 = time.perf_counter()
-    out = subprocess.run([sys.executable, __file__, "write-dataset", str(root), repr(duration_s), str(seed)],
-                         check=True, capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, __file__, "write-dataset", str(root), repr(duration_s), str(seed)],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     wall = time.perf_counter() - w0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
@@ -118,9 +129,13 @@ def build_dataset(root: Path, duration_s: float, seed: int = 0) -> tuple[Timing,
 
 
 def dataset_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--dataset", type=Path, default=None,
-                   help=f"use this existing dataset (session {SESSION_ID!r}, e.g. from "
-                        f"'python benchmarks/_common.py write-dataset DIR SECONDS') instead of writing one")
+    p.add_argument(
+        "--dataset",
+        type=Path,
+        default=None,
+        help=f"use this existing dataset (session {SESSION_ID!r}, e.g. from "
+        f"'python benchmarks/_common.py write-dataset DIR SECONDS') instead of writing one",
+    )
 
 
 def describe_session(arrays: Sequence[SyntheticStream]) -> str:
@@ -150,9 +165,10 @@ def timer() -> Iterator[Timing]:
         t.cpu_s = time.process_time() - c0
 
 
-def timed(fn: Callable[[], Any]) -> Timing:
+def timed(fn: Callable[..., Any], *args: Any) -> Timing:
+    """One call of ``fn(*args)``, timed; its return value in ``.result``."""
     with timer() as t:
-        t.result = fn()
+        t.result = fn(*args)
     return t
 
 
@@ -253,8 +269,12 @@ def verdict(ok: bool | None) -> str:
 # -- running -------------------------------------------------------------------------------
 def parser(description: str, *, minutes: float, seed: bool = True) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=description)
-    p.add_argument("--minutes", type=float, default=minutes,
-                   help=f"session length in minutes (default {minutes:g}, the issue's size)")
+    p.add_argument(
+        "--minutes",
+        type=float,
+        default=minutes,
+        help=f"session length in minutes (default {minutes:g}, the issue's size)",
+    )
     if seed:
         p.add_argument("--seed", type=int, default=0, help="seed of the synthetic session (default 0)")
     p.add_argument("--tmp", type=Path, default=None, help="parent folder of the temporary files (default: system temp)")

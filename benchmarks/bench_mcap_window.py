@@ -72,7 +72,7 @@ def full_scan(path: Path) -> int:
 
 def over_windows(fn: Callable[[int, int], Any], windows: list[tuple[int, int]]) -> C.Stats:
     fn(*windows[0])  # warm-up: imports, caches
-    return C.Stats([C.timed(lambda a=a, b=b: fn(a, b)) for a, b in windows])
+    return C.Stats([C.timed(fn, a, b) for a, b in windows])
 
 
 def main() -> None:
@@ -84,8 +84,10 @@ def main() -> None:
     C.dataset_arg(p)
     args = p.parse_args()
     duration = args.minutes * 60
-    print(f"MCAP window read, {args.minutes:g}-minute two-participant session (seed {args.seed}), "
-          f"{args.windows} windows of {args.window_s:g} s of {TOPIC}")
+    print(
+        f"MCAP window read, {args.minutes:g}-minute two-participant session (seed {args.seed}), "
+        f"{args.windows} windows of {args.window_s:g} s of {TOPIC}"
+    )
 
     with C.scratch(args.tmp, "gazelog-bench-window-") as root:
         if args.dataset is not None:
@@ -94,9 +96,12 @@ def main() -> None:
         else:
             ds_root = root / "dataset"
             w, info = C.build_dataset(ds_root, duration, args.seed)
-            print(f"dataset written in {C.fmt_s(w.wall_s)} in a child process (cpu {C.fmt_s(w.cpu_s)}; synthesis "
-                  f"{C.fmt_s(info['synth_s'])}, add_stream {C.fmt_s(info['add_s'])}, commit {C.fmt_s(info['commit_s'])}): "
-                  f"{info['samples']:,} samples + {info['tf_messages']:,} /tf")
+            print(
+                f"dataset written in {C.fmt_s(w.wall_s)} in a child process (cpu {C.fmt_s(w.cpu_s)}; "
+                f"synthesis {C.fmt_s(info['synth_s'])}, add_stream {C.fmt_s(info['add_s'])}, "
+                f"commit {C.fmt_s(info['commit_s'])}): "
+                f"{info['samples']:,} samples + {info['tf_messages']:,} /tf"
+            )
         opened = C.timed(lambda: gazelog.open_dataset(ds_root))
         ds = opened.result
         sess = ds.session(C.SESSION_ID)
@@ -129,8 +134,9 @@ def main() -> None:
 
             kept = make_reader(fh)
             kept.get_summary()
-            st_cached = over_windows(lambda a, b: sum(1 for _ in kept.iter_messages(
-                topics=[TOPIC], starting_at=a, ending_before=b)), windows)
+            st_cached = over_windows(
+                lambda a, b: sum(1 for _ in kept.iter_messages(topics=[TOPIC], starting_at=a, ending_before=b)), windows
+            )
         st_ros = over_windows(lambda a, b: rosbags_window(mcap_path, a, b), windows)
         raw_counts = [raw_window(mcap_path, a, b) for a, b in windows]
         scan = None if args.no_scan else C.timed(lambda: full_scan(mcap_path))
@@ -141,28 +147,86 @@ def main() -> None:
 
     ok = st_ours.mean <= TARGET_S and st_ours.max <= TARGET_S
     rows = [
-        ["ours: ds.messages, mean", C.fmt_s(st_ours.mean), C.fmt_s(st_ours.cpu_mean), f"≤ {TARGET_S * 1e3:g} ms",
-         "-", "-", C.verdict(st_ours.mean <= TARGET_S)],
-        ["ours: ds.messages, max", C.fmt_s(st_ours.max), "-", f"≤ {TARGET_S * 1e3:g} ms", "-", "-",
-         C.verdict(st_ours.max <= TARGET_S)],
-        [f"  (ours, gc disabled; max {C.fmt_s(st_nogc.max)})", C.fmt_s(st_nogc.mean), C.fmt_s(st_nogc.cpu_mean), "-",
-         "-", "-", "-"],
-        ["raw mcap window, no decode (ref.)", C.fmt_s(st_raw.mean), C.fmt_s(st_raw.cpu_mean), "-", C.fmt_s(st_raw.mean),
-         C.fmt_ratio(C.speedup(st_raw.mean, st_ours.mean)), "-"],
-        ["raw mcap window, summary cached (ref.)", C.fmt_s(st_cached.mean), C.fmt_s(st_cached.cpu_mean), "-",
-         C.fmt_s(st_cached.mean), C.fmt_ratio(C.speedup(st_cached.mean, st_ours.mean)), "-"],
-        ["rosbags Reader window + deserialize", C.fmt_s(st_ros.mean), C.fmt_s(st_ros.cpu_mean), "-", C.fmt_s(st_ros.mean),
-         C.fmt_ratio(C.speedup(st_ros.mean, st_ours.mean)), "-"],
+        [
+            "ours: ds.messages, mean",
+            C.fmt_s(st_ours.mean),
+            C.fmt_s(st_ours.cpu_mean),
+            f"≤ {TARGET_S * 1e3:g} ms",
+            "-",
+            "-",
+            C.verdict(st_ours.mean <= TARGET_S),
+        ],
+        [
+            "ours: ds.messages, max",
+            C.fmt_s(st_ours.max),
+            "-",
+            f"≤ {TARGET_S * 1e3:g} ms",
+            "-",
+            "-",
+            C.verdict(st_ours.max <= TARGET_S),
+        ],
+        [
+            f"  (ours, gc disabled; max {C.fmt_s(st_nogc.max)})",
+            C.fmt_s(st_nogc.mean),
+            C.fmt_s(st_nogc.cpu_mean),
+            "-",
+            "-",
+            "-",
+            "-",
+        ],
+        [
+            "raw mcap window, no decode (ref.)",
+            C.fmt_s(st_raw.mean),
+            C.fmt_s(st_raw.cpu_mean),
+            "-",
+            C.fmt_s(st_raw.mean),
+            C.fmt_ratio(C.speedup(st_raw.mean, st_ours.mean)),
+            "-",
+        ],
+        [
+            "raw mcap window, summary cached (ref.)",
+            C.fmt_s(st_cached.mean),
+            C.fmt_s(st_cached.cpu_mean),
+            "-",
+            C.fmt_s(st_cached.mean),
+            C.fmt_ratio(C.speedup(st_cached.mean, st_ours.mean)),
+            "-",
+        ],
+        [
+            "rosbags Reader window + deserialize",
+            C.fmt_s(st_ros.mean),
+            C.fmt_s(st_ros.cpu_mean),
+            "-",
+            C.fmt_s(st_ros.mean),
+            C.fmt_ratio(C.speedup(st_ros.mean, st_ours.mean)),
+            "-",
+        ],
     ]
     if scan is not None:
-        rows.append([f"full scan of {TOPIC} (mcap)", C.fmt_s(scan.wall_s), C.fmt_s(scan.cpu_s), "-", C.fmt_s(scan.wall_s),
-                     C.fmt_ratio(C.speedup(scan.wall_s, st_ours.mean)), "-"])
-    rows.append(["  (mcap get_summary alone)", C.fmt_s(summary.median), C.fmt_s(summary.cpu_median), "-", "-", "-", "-"])
-    C.print_table(f"{TOPIC}: {statistics.fmean(counts):.0f} messages per window "
-                  f"(raw mcap: {statistics.fmean(raw_counts):.0f}); full topic {scan.result if scan else '?'} messages",
-                  C.RESULT_HEADER, rows)
-    print(f"target met (mean and max ≤ {TARGET_S * 1e3:g} ms): {'yes' if ok else 'NO'}; "
-          f"per-window ms: {', '.join(f'{t * 1e3:.0f}' for t in st_ours.walls)}")
+        rows.append(
+            [
+                f"full scan of {TOPIC} (mcap)",
+                C.fmt_s(scan.wall_s),
+                C.fmt_s(scan.cpu_s),
+                "-",
+                C.fmt_s(scan.wall_s),
+                C.fmt_ratio(C.speedup(scan.wall_s, st_ours.mean)),
+                "-",
+            ]
+        )
+    rows.append(
+        ["  (mcap get_summary alone)", C.fmt_s(summary.median), C.fmt_s(summary.cpu_median), "-", "-", "-", "-"]
+    )
+    C.print_table(
+        f"{TOPIC}: {statistics.fmean(counts):.0f} messages per window "
+        f"(raw mcap: {statistics.fmean(raw_counts):.0f}); full topic {scan.result if scan else '?'} messages",
+        C.RESULT_HEADER,
+        rows,
+    )
+    print(
+        f"target met (mean and max ≤ {TARGET_S * 1e3:g} ms): {'yes' if ok else 'NO'}; "
+        f"per-window ms: {', '.join(f'{t * 1e3:.0f}' for t in st_ours.walls)}"
+    )
 
 
 def _summary(path: Path) -> Any:

@@ -60,8 +60,17 @@ def _qos() -> Any:
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
     inf = QosTime(2147483647, 4294967295)
-    return Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.VOLATILE, inf, inf,
-               QosLiveliness.AUTOMATIC, inf, False)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        1,
+        QosReliability.RELIABLE,
+        QosDurability.VOLATILE,
+        inf,
+        inf,
+        QosLiveliness.AUTOMATIC,
+        inf,
+        False,
+    )
 
 
 def _open_rosbags(path: Path) -> Any:
@@ -94,43 +103,49 @@ def _builders(batches: Sequence[tuple[str, StreamData]], ts: Any) -> list[tuple[
     Pose, PoseStamped = T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/PoseStamped"]
     Transform, TransformStamped = T["geometry_msgs/msg/Transform"], T["geometry_msgs/msg/TransformStamped"]
     TFMessage = T["tf2_msgs/msg/TFMessage"]
+
+    def stamps(s: StreamData) -> tuple[list[int], list[int], str]:
+        sec_a, nsec_a = np.divmod(s.t_ns, NS)
+        return sec_a.tolist(), nsec_a.tolist(), s.frame_id
+
+    def tf(s: StreamData) -> Callable[[int], Any]:
+        (sec, nsec, fid), child = stamps(s), s.child_frame_id or s.id
+        x, y, z, qx, qy, qz, qw = (s.columns[k].tolist() for k in _POSE)
+        return lambda r: TFMessage(
+            transforms=[
+                TransformStamped(
+                    header=Header(stamp=Time(sec=sec[r], nanosec=nsec[r]), frame_id=fid),
+                    child_frame_id=child,
+                    transform=Transform(
+                        translation=Vec3(x=x[r], y=y[r], z=z[r]), rotation=Quat(x=qx[r], y=qy[r], z=qz[r], w=qw[r])
+                    ),
+                )
+            ]
+        )
+
+    def pose(s: StreamData) -> Callable[[int], Any]:
+        sec, nsec, fid = stamps(s)
+        x, y, z, qx, qy, qz, qw = (s.columns[k].tolist() for k in _POSE)
+        return lambda r: PoseStamped(
+            header=Header(stamp=Time(sec=sec[r], nanosec=nsec[r]), frame_id=fid),
+            pose=Pose(position=Point(x=x[r], y=y[r], z=z[r]), orientation=Quat(x=qx[r], y=qy[r], z=qz[r], w=qw[r])),
+        )
+
+    def custom(s: StreamData) -> Callable[[int], Any]:
+        (sec, nsec, fid), cls = stamps(s), T[s.spec.msg_type]
+        # Fields after the header, in .msg order: t_device_ns, then the kind's columns.
+        cols = (np.asarray(s.columns[c]).tolist() for c in s.spec.column_names)
+        rows = list(zip(s.t_device_ns.tolist(), *cols, strict=True))
+        return lambda r: cls(Header(stamp=Time(sec=sec[r], nanosec=nsec[r]), frame_id=fid), *rows[r])
+
     out: list[tuple[str, Callable[[int], Any]]] = []
     for topic, s in batches:
-        sec_a, nsec_a = np.divmod(s.t_ns, NS)
-        sec, nsec = sec_a.tolist(), nsec_a.tolist()
-        fid = s.frame_id
-        if topic == TF_TOPIC or s.spec.kind is StreamKind.POSE:
-            x, y, z, qx, qy, qz, qw = (s.columns[k].tolist() for k in _POSE)
-            if topic == TF_TOPIC:
-                child = s.child_frame_id or s.id
-
-                def tf(r: int, sec: Any = sec, nsec: Any = nsec, fid: str = fid, child: str = child, x: Any = x, y: Any = y,
-                       z: Any = z, qx: Any = qx, qy: Any = qy, qz: Any = qz, qw: Any = qw) -> Any:
-                    return TFMessage(transforms=[TransformStamped(
-                        header=Header(stamp=Time(sec=sec[r], nanosec=nsec[r]), frame_id=fid), child_frame_id=child,
-                        transform=Transform(translation=Vec3(x=x[r], y=y[r], z=z[r]),
-                                            rotation=Quat(x=qx[r], y=qy[r], z=qz[r], w=qw[r])))])
-
-                out.append(("tf2_msgs/msg/TFMessage", tf))
-            else:
-
-                def pose(r: int, sec: Any = sec, nsec: Any = nsec, fid: str = fid, x: Any = x, y: Any = y, z: Any = z,
-                         qx: Any = qx, qy: Any = qy, qz: Any = qz, qw: Any = qw) -> Any:
-                    return PoseStamped(
-                        header=Header(stamp=Time(sec=sec[r], nanosec=nsec[r]), frame_id=fid),
-                        pose=Pose(position=Point(x=x[r], y=y[r], z=z[r]), orientation=Quat(x=qx[r], y=qy[r], z=qz[r], w=qw[r])))
-
-                out.append((s.spec.msg_type, pose))
+        if topic == TF_TOPIC:
+            out.append(("tf2_msgs/msg/TFMessage", tf(s)))
+        elif s.spec.kind is StreamKind.POSE:
+            out.append((s.spec.msg_type, pose(s)))
         else:
-            cls = T[s.spec.msg_type]
-            # Fields after the header, in .msg order: t_device_ns, then the kind's columns.
-            rows = list(zip(s.t_device_ns.tolist(), *(np.asarray(s.columns[c]).tolist() for c in s.spec.column_names),
-                            strict=True))
-
-            def custom(r: int, sec: Any = sec, nsec: Any = nsec, fid: str = fid, rows: Any = rows, cls: Any = cls) -> Any:
-                return cls(Header(stamp=Time(sec=sec[r], nanosec=nsec[r]), frame_id=fid), *rows[r])
-
-            out.append((s.spec.msg_type, custom))
+            out.append((s.spec.msg_type, custom(s)))
     return out
 
 
@@ -152,13 +167,20 @@ def write_rosbags_typestore(path: Path, streams: Sequence[StreamData]) -> int:
 # -- baseline B: our payloads -------------------------------------------------------------------
 def encode_payloads(streams: Sequence[StreamData]) -> list[Any]:
     out = [StreamCodec(s.spec, s.frame_id, s.joints).encode(s.t_ns, s.t_device_ns, s.columns) for s in streams]
-    out += [encode_tf(s.frame_id, s.child_frame_id or s.id, s.t_ns, s.columns)
-            for s in streams if s.spec.kind is StreamKind.POSE]
+    out += [
+        encode_tf(s.frame_id, s.child_frame_id or s.id, s.t_ns, s.columns)
+        for s in streams
+        if s.spec.kind is StreamKind.POSE
+    ]
     return out
 
 
-def write_rosbags_payloads(path: Path, streams: Sequence[StreamData], payloads: Sequence[Any],
-                           order: tuple[Any, list[int], list[int], list[int]]) -> int:
+def write_rosbags_payloads(
+    path: Path,
+    streams: Sequence[StreamData],
+    payloads: Sequence[Any],
+    order: tuple[Any, list[int], list[int], list[int]],
+) -> int:
     batches, times, which, rows = order
     w = _open_rosbags(path)
     conns = _connections(w, batches, typestore())
@@ -173,8 +195,15 @@ def write_rosbags_payloads(path: Path, streams: Sequence[StreamData], payloads: 
 def write_ours(path: Path, streams: Sequence[StreamData]) -> None:
     start = min(int(s.t_ns[0]) for s in streams)
     with open(path, "wb") as f:
-        write_session_mcap(f, library="gazelog bench", streams=streams, static_transforms=(), attachments=(),
-                           metadata={}, start_ns=start)
+        write_session_mcap(
+            f,
+            library="gazelog bench",
+            streams=streams,
+            static_transforms=(),
+            attachments=(),
+            metadata={},
+            start_ns=start,
+        )
 
 
 # -- reading back -------------------------------------------------------------------------------
@@ -183,7 +212,8 @@ def topic_counts(path: Path) -> dict[str, int]:
 
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
-    assert summary is not None and summary.statistics is not None
+    assert summary is not None
+    assert summary.statistics is not None
     counts = summary.statistics.channel_message_counts
     out: dict[str, int] = defaultdict(int)
     for cid, ch in summary.channels.items():
@@ -213,9 +243,12 @@ def rosbags_file(bag: Path) -> Path:
 
 def main() -> None:
     p = C.parser(__doc__.splitlines()[0], minutes=10)
-    p.add_argument("--no-check-bytes", action="store_true", help="skip the payload comparison (a full read of all files)")
+    p.add_argument(
+        "--no-check-bytes", action="store_true", help="skip the payload comparison (a full read of all files)"
+    )
     p.add_argument("--skip-a", action="store_true", help="skip baseline A (the slow one)")
     p.add_argument("--repeat", type=int, default=1, help="timed runs of each writer, median reported (default 1)")
+    p.add_argument("--profile", action="store_true", help="cProfile one more write of ours (top 15 by own time)")
     args = p.parse_args()
     duration = args.minutes * 60
     print(f"MCAP write, {args.minutes:g}-minute two-participant session (seed {args.seed})")
@@ -234,16 +267,16 @@ def main() -> None:
         write_ours(tmp / "warm.mcap", small)
         write_rosbags_payloads(tmp / "warm_b", small, encode_payloads(small), merged_order(small))
         write_rosbags_typestore(tmp / "warm_a", small)
-        k = iter(range(10**6))
+        counter = iter(range(10**6))
 
         def fresh(name: str) -> Path:
-            return tmp / f"{name}-{next(k)}"
+            return tmp / f"{name}-{next(counter)}"
 
         def timed_runs(fn: Callable[[Path], Any], name: str) -> C.Timing:
             runs = []
             for _ in range(max(1, args.repeat)):
                 path = fresh(name)
-                runs.append(C.timed(lambda path=path: fn(path)))
+                runs.append(C.timed(fn, path))
                 keep = path
             out = sorted(runs, key=lambda r: r.wall_s)[len(runs) // 2]  # the median run
             out.result = keep
@@ -267,6 +300,9 @@ def main() -> None:
                 digests[k] = d
                 same_counts = same_counts and scanned == counts[k]
         sizes = {k: v.stat().st_size for k, v in files.items()}
+        if args.profile:
+            print("\ncProfile of write_session_mcap (top 15 by own time):")
+            C.profile(lambda: write_ours(fresh("profiled.mcap"), streams), sort="tottime")
 
     rate = n_msgs / ours.wall_s
     rows = [
@@ -276,30 +312,67 @@ def main() -> None:
     ]
     if a is not None:
         sa = C.speedup(a.wall_s, ours.wall_s)
-        rows.append(["A: rosbags Writer + typestore/serialize_cdr", C.fmt_s(a.wall_s), C.fmt_s(a.cpu_s), "-", "-", "-", "-"])
-        rows.append(["ours vs A", C.fmt_s(ours.wall_s), C.fmt_s(ours.cpu_s), f"≥ {TARGET_SPEEDUP}×", C.fmt_s(a.wall_s),
-                     C.fmt_ratio(sa), C.verdict(sa is not None and sa >= TARGET_SPEEDUP)])
+        rows.append(
+            ["A: rosbags Writer + typestore/serialize_cdr", C.fmt_s(a.wall_s), C.fmt_s(a.cpu_s), "-", "-", "-", "-"]
+        )
+        rows.append(
+            [
+                "ours vs A",
+                C.fmt_s(ours.wall_s),
+                C.fmt_s(ours.cpu_s),
+                f"≥ {TARGET_SPEEDUP}×",
+                C.fmt_s(a.wall_s),
+                C.fmt_ratio(sa),
+                C.verdict(sa is not None and sa >= TARGET_SPEEDUP),
+            ]
+        )
         si = C.speedup(a.wall_s, ours.wall_s + prep.wall_s)
-        rows.append(["ours incl. prepare_stream vs A", C.fmt_s(ours.wall_s + prep.wall_s), C.fmt_s(ours.cpu_s + prep.cpu_s),
-                     f"≥ {TARGET_SPEEDUP}×", C.fmt_s(a.wall_s), C.fmt_ratio(si), C.verdict(si is not None and si >= TARGET_SPEEDUP)])
+        rows.append(
+            [
+                "ours incl. prepare_stream vs A",
+                C.fmt_s(ours.wall_s + prep.wall_s),
+                C.fmt_s(ours.cpu_s + prep.cpu_s),
+                f"≥ {TARGET_SPEEDUP}×",
+                C.fmt_s(a.wall_s),
+                C.fmt_ratio(si),
+                C.verdict(si is not None and si >= TARGET_SPEEDUP),
+            ]
+        )
     sb = C.speedup(b.wall_s, ours.wall_s)
     rows.append(["B: rosbags Writer, our payloads", C.fmt_s(b.wall_s), C.fmt_s(b.cpu_s), "-", "-", "-", "-"])
-    rows.append(["ours vs B (writer only)", C.fmt_s(ours.wall_s), C.fmt_s(ours.cpu_s), f"≥ {TARGET_SPEEDUP}×", C.fmt_s(b.wall_s),
-                 C.fmt_ratio(sb), C.verdict(sb is not None and sb >= TARGET_SPEEDUP)])
+    rows.append(
+        [
+            "ours vs B (writer only)",
+            C.fmt_s(ours.wall_s),
+            C.fmt_s(ours.cpu_s),
+            f"≥ {TARGET_SPEEDUP}×",
+            C.fmt_s(b.wall_s),
+            C.fmt_ratio(sb),
+            C.verdict(sb is not None and sb >= TARGET_SPEEDUP),
+        ]
+    )
     C.print_table(f"{n_msgs:,} messages; ours {rate:,.0f} msg/s", C.RESULT_HEADER, rows)
 
     topics = sorted(counts["ours"])
-    C.print_table("read back with mcap: messages per topic", ["topic", *files.keys()],
-                  [[t, *(f"{counts[k].get(t, 0):,}" for k in files)] for t in topics])
+    C.print_table(
+        "read back with mcap: messages per topic",
+        ["topic", *files.keys()],
+        [[t, *(f"{counts[k].get(t, 0):,}" for k in files)] for t in topics],
+    )
     print(f"same message count per topic in every file: {'yes' if same_counts else 'NO'}")
     if digests:
         same = {k: [t for t in topics if digests[k].get(t) == digests["ours"].get(t)] for k in digests}
         for k in digests:
             if k != "ours":
-                print(f"payloads byte-identical to ours ({k}): {len(same[k])}/{len(topics)} topics"
-                      + ("" if len(same[k]) == len(topics) else f"; differ: {sorted(set(topics) - set(same[k]))}"))
-    print("file sizes: " + ", ".join(f"{k} {C.fmt_bytes(v)}" for k, v in sizes.items())
-          + "  (ours: 256 KiB zstd chunks with CRCs; rosbags: 1 MiB zstd chunks, no CRCs)")
+                print(
+                    f"payloads byte-identical to ours ({k}): {len(same[k])}/{len(topics)} topics"
+                    + ("" if len(same[k]) == len(topics) else f"; differ: {sorted(set(topics) - set(same[k]))}")
+                )
+    print(
+        "file sizes: "
+        + ", ".join(f"{k} {C.fmt_bytes(v)}" for k, v in sizes.items())
+        + "  (ours: 256 KiB zstd chunks with CRCs; rosbags: 1 MiB zstd chunks, no CRCs)"
+    )
 
 
 if __name__ == "__main__":

@@ -49,8 +49,10 @@ def main() -> None:
         ds = gazelog.open_dataset(ds_root)
         path = ds_root / table_dir(KIND, C.SESSION_ID) / TABLE_FILE
         meta = pq.read_metadata(path)
-        print(f"{KIND} table: {meta.num_rows:,} rows, "
-              f"{meta.num_row_groups} row groups, {C.fmt_bytes(path.stat().st_size)}")
+        print(
+            f"{KIND} table: {meta.num_rows:,} rows, "
+            f"{meta.num_row_groups} row groups, {C.fmt_bytes(path.stat().st_size)}"
+        )
 
         n = args.repeat
         col_pd = C.repeat(lambda: ds.table(KIND, columns=[COLUMN]), n)
@@ -66,9 +68,15 @@ def main() -> None:
             C.profile(lambda: [ds.table(KIND, columns=[COLUMN]) for _ in range(10)])
 
     def row(name: str, st: C.Stats, base: C.Stats | None, target: bool) -> list[str]:
-        return [name, C.fmt_s(st.median), C.fmt_s(st.cpu_median), f"≤ {TARGET_S * 1e3:g} ms" if target else "-",
-                C.fmt_s(base.median) if base else "-", C.fmt_ratio(C.speedup(base.median, st.median)) if base else "-",
-                C.verdict(st.median <= TARGET_S) if target else "-"]
+        return [
+            name,
+            C.fmt_s(st.median),
+            C.fmt_s(st.cpu_median),
+            f"≤ {TARGET_S * 1e3:g} ms" if target else "-",
+            C.fmt_s(base.median) if base else "-",
+            C.fmt_ratio(C.speedup(base.median, st.median)) if base else "-",
+            C.verdict(st.median <= TARGET_S) if target else "-",
+        ]
 
     rows = [
         row(f"ours: ds.table('{KIND}', columns=['{COLUMN}'])", col_pd, col_pq, True),
@@ -78,8 +86,12 @@ def main() -> None:
         row("  same, output='arrow'", all_ar, all_pq, False),
         row("baseline: pq.read_table whole table", all_pq, None, False),
     ]
-    C.print_table(f"median of {n} reads; {rows_read:,} rows; ours max {C.fmt_s(col_pd.max)} (pandas), "
-                  f"{C.fmt_s(col_ar.max)} (arrow)", C.RESULT_HEADER, rows)
+    C.print_table(
+        f"median of {n} reads; {rows_read:,} rows; ours max {C.fmt_s(col_pd.max)} (pandas), "
+        f"{C.fmt_s(col_ar.max)} (arrow)",
+        C.RESULT_HEADER,
+        rows,
+    )
     print(f"column read by ds.table equals pyarrow's: {'yes' if same else 'NO'}")
 
 

@@ -46,8 +46,8 @@ def write_ours(root: Path, groups: dict[StreamKind, list[StreamData]]) -> dict[s
     for kind, group in groups.items():
         spec = KINDS[kind]
         path = root / table_dir(kind.value, C.SESSION_ID) / TABLE_FILE
-        tb = C.timed(lambda spec=spec, group=group: build_table(spec, C.SESSION_ID, group))
-        tw = C.timed(lambda spec=spec, table=tb.result, path=path: write_table(table, spec, path))
+        tb = C.timed(build_table, spec, C.SESSION_ID, group)
+        tw = C.timed(write_table, tb.result, spec, path)
         out[kind.value] = (tb.wall_s, tw.wall_s)
     return out
 
@@ -69,8 +69,10 @@ def main() -> None:
     tables = {k.value: build_table(KINDS[k], C.SESSION_ID, g) for k, g in groups.items()}
     rows_total = sum(t.num_rows for t in tables.values())
     print(f"Parquet write, {args.minutes:g}-minute two-participant session (seed {args.seed})")
-    print(f"session: {C.describe_session(arrays)}; tables: "
-          + ", ".join(f"{k} {t.num_rows:,} rows × {t.num_columns} cols" for k, t in tables.items()))
+    print(
+        f"session: {C.describe_session(arrays)}; tables: "
+        + ", ".join(f"{k} {t.num_rows:,} rows × {t.num_columns} cols" for k, t in tables.items())
+    )
 
     with C.scratch(args.tmp, "gazelog-bench-parquet-") as tmp:
         counter = iter(range(10**6))
@@ -95,20 +97,46 @@ def main() -> None:
     build_s = statistics.median(sum(b for b, _ in sp.values()) for sp in timed_runs)
     write_s = statistics.median(sum(w for _, w in sp.values()) for sp in timed_runs)
     rows = [
-        ["ours: build_table + write_table", C.fmt_s(ours.median), C.fmt_s(ours.cpu_median), f"≤ {TARGET_S:g} s",
-         C.fmt_s(base.median), C.fmt_ratio(s), C.verdict(ours.median <= TARGET_S)],
+        [
+            "ours: build_table + write_table",
+            C.fmt_s(ours.median),
+            C.fmt_s(ours.cpu_median),
+            f"≤ {TARGET_S:g} s",
+            C.fmt_s(base.median),
+            C.fmt_ratio(s),
+            C.verdict(ours.median <= TARGET_S),
+        ],
         ["  of which build_table (3 kinds)", C.fmt_s(build_s), "-", "-", "-", "-", "-"],
-        ["  of which write_table (3 kinds)", C.fmt_s(write_s), "-", "-", C.fmt_s(base.median),
-         C.fmt_ratio(C.speedup(base.median, write_s)), "-"],
+        [
+            "  of which write_table (3 kinds)",
+            C.fmt_s(write_s),
+            "-",
+            "-",
+            C.fmt_s(base.median),
+            C.fmt_ratio(C.speedup(base.median, write_s)),
+            "-",
+        ],
         ["baseline: pq.write_table defaults", C.fmt_s(base.median), C.fmt_s(base.cpu_median), "-", "-", "-", "-"],
     ]
-    C.print_table(f"{rows_total:,} rows in {len(tables)} tables; median of {args.repeat} runs "
-                  f"(ours min {C.fmt_s(ours.min)}, max {C.fmt_s(ours.max)})", C.RESULT_HEADER, rows)
-    per_kind = [[k, C.fmt_s(statistics.median(sp[k][0] for sp in timed_runs)),
-                 C.fmt_s(statistics.median(sp[k][1] for sp in timed_runs))] for k in tables]
+    C.print_table(
+        f"{rows_total:,} rows in {len(tables)} tables; median of {args.repeat} runs "
+        f"(ours min {C.fmt_s(ours.min)}, max {C.fmt_s(ours.max)})",
+        C.RESULT_HEADER,
+        rows,
+    )
+    per_kind = [
+        [
+            k,
+            C.fmt_s(statistics.median(sp[k][0] for sp in timed_runs)),
+            C.fmt_s(statistics.median(sp[k][1] for sp in timed_runs)),
+        ]
+        for k in tables
+    ]
     C.print_table("per kind (median)", ["kind", "build_table", "write_table"], per_kind)
-    print(f"sizes: ours {C.fmt_bytes(size_ours)}, pyarrow defaults {C.fmt_bytes(size_base)} "
-          f"({size_ours / size_base:.2f}×); written tables read back equal: {'yes' if same else 'NO'}")
+    print(
+        f"sizes: ours {C.fmt_bytes(size_ours)}, pyarrow defaults {C.fmt_bytes(size_base)} "
+        f"({size_ours / size_base:.2f}×); written tables read back equal: {'yes' if same else 'NO'}"
+    )
 
 
 if __name__ == "__main__":

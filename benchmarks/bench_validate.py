@@ -72,16 +72,41 @@ def main() -> None:
             C.profile(lambda: validate_dataset(ds_root), top=20, sort="tottime")
 
     rows = [
-        ["ours: validate_dataset", C.fmt_s(ours.median), C.fmt_s(ours.cpu_median), "-", C.fmt_s(base.median),
-         C.fmt_ratio(C.speedup(base.median, ours.median)), "-"],
-        ["  throughput", f"{messages / ours.median:,.0f} msg/s", "-", "-", f"{messages / base.median:,.0f} msg/s", "-", "-"],
-        ["baseline: read all (mcap CRC + parquet + sha256)", C.fmt_s(base.median), C.fmt_s(base.cpu_median), "-", "-", "-",
-         "-"],
+        [
+            "ours: validate_dataset",
+            C.fmt_s(ours.median),
+            C.fmt_s(ours.cpu_median),
+            "-",
+            C.fmt_s(base.median),
+            C.fmt_ratio(C.speedup(base.median, ours.median)),
+            "-",
+        ],
+        [
+            "  throughput",
+            f"{messages / ours.median:,.0f} msg/s",
+            "-",
+            "-",
+            f"{messages / base.median:,.0f} msg/s",
+            "-",
+            "-",
+        ],
+        [
+            "baseline: read all (mcap CRC + parquet + sha256)",
+            C.fmt_s(base.median),
+            C.fmt_s(base.cpu_median),
+            "-",
+            "-",
+            "-",
+            "-",
+        ],
     ]
-    C.print_table(f"median of {args.repeat} runs (ours min {C.fmt_s(ours.min)}, max {C.fmt_s(ours.max)})",
-                  C.RESULT_HEADER, rows)
-    print(f"report: valid={report.ok}, {len(report.errors)} errors, {len(report.warnings)} warnings, "
-          f"checked {dict(report.checked)}; baseline read {base.result:,} messages")
+    C.print_table(
+        f"median of {args.repeat} runs (ours min {C.fmt_s(ours.min)}, max {C.fmt_s(ours.max)})", C.RESULT_HEADER, rows
+    )
+    print(
+        f"report: valid={report.ok}, {len(report.errors)} errors, {len(report.warnings)} warnings, "
+        f"checked {dict(report.checked)}; baseline read {base.result:,} messages"
+    )
 
 
 if __name__ == "__main__":

@@ -103,16 +103,23 @@ class FixedLayout:
             raise ValueError(f"{len(data)} bytes is not a whole number of {self.size}-byte messages")
         return np.frombuffer(data, dtype=self.dtype)
 
-    def matches(self, payload: bytes | memoryview) -> bool:
-        """Whether a payload has this layout's length and constant bytes (frame id, counts)."""
-        if len(payload) != self.size:
-            return False
-        view = np.frombuffer(payload, dtype=np.uint8)
+    def _constant_mask(self) -> npt.NDArray[np.bool_]:
         mask = np.ones(self.size, dtype=bool)
         for _, code, offset in self._columns:
             mask[offset : offset + _SIZES[code]] = False
-        template = np.frombuffer(bytes(self._template), dtype=np.uint8)
-        return bool(np.array_equal(view[mask], template[mask]))
+        return mask
+
+    def matches(self, payload: bytes | memoryview) -> bool:
+        """Whether a payload has this layout's length and constant bytes (frame id, counts)."""
+        return len(payload) == self.size and self.first_mismatch(payload) < 0
+
+    def first_mismatch(self, data: bytes | memoryview) -> int:
+        """Index of the first of concatenated messages whose constant bytes differ (-1: none)."""
+        rows = np.frombuffer(data, dtype=np.uint8).reshape(-1, self.size)
+        mask = self._constant_mask()
+        template = np.frombuffer(bytes(self._template), dtype=np.uint8)[mask]
+        bad = np.flatnonzero((rows[:, mask] != template).any(axis=1))
+        return int(bad[0]) if bad.size else -1
 
 
 class CdrWriter:

@@ -147,6 +147,16 @@ class StreamCodec:
                 values.append(r.string())
         return record(*values)
 
+    def frame_mismatch(self, payloads: Sequence[bytes | memoryview]) -> int:
+        """Index of the first payload whose frame id (or other constant part) is not the stream's (-1: none)."""
+        layout = self.layout
+        if layout is not None:
+            return layout.first_mismatch(b"".join(payloads)) if payloads else -1
+        for i, p in enumerate(payloads):
+            if CdrReader(p).header()[1] != self.frame_id:
+                return i
+        return -1
+
     def decode_columns(self, payloads: Sequence[bytes | memoryview]) -> dict[str, Any]:
         """Many payloads to column arrays (``t_ns`` plus the kind's columns)."""
         layout = self.layout

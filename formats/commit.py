@@ -18,9 +18,11 @@ import json
 import os
 import shutil
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
+from gazelog.errors import InterruptedWriteError
 from gazelog.formats.manifest import MANIFEST_NAME, Manifest, load_manifest, save_manifest, write_json_atomic
 
 STAGING = ".gazelog-staging"
@@ -60,16 +62,21 @@ def _backup(stage: Path) -> Path:
     return stage.with_name(stage.name + ".old")
 
 
-def commit_units(root: Path, stage: Path, units: Sequence[str], session_id: str, new_files: Sequence[str],
-                 update: Callable[[Manifest | None], Manifest]) -> Manifest:
+def _file_keys(files: Iterable[Mapping[str, Any]]) -> list[list[str]]:
+    return sorted([f["path"], f["sha256"]] for f in files)
+
+
+def commit_units(root: Path, stage: Path, units: Sequence[str], session_id: str,
+                 new_files: Iterable[Mapping[str, Any]], update: Callable[[Manifest | None], Manifest]) -> Manifest:
     """Move ``units`` from ``stage`` into ``root`` and save ``update(current manifest)``.
 
-    Call with the dataset lock held. ``new_files`` are the paths the new manifest lists for
-    the session; recovery uses them to tell whether the manifest was replaced.
+    Call with the dataset lock held. ``new_files`` are the file entries (path and sha256) the
+    new manifest lists for the session; recovery uses them to tell whether the manifest was
+    replaced (paths alone do not tell: an overwritten session keeps its file names).
     """
     journal = _journal(stage)
     backup = _backup(stage)
-    write_json_atomic(journal, {"session": session_id, "units": list(units), "new_files": sorted(new_files)})
+    write_json_atomic(journal, {"session": session_id, "units": list(units), "new_files": _file_keys(new_files)})
     moved_old: list[str] = []
     moved_new: list[str] = []
     try:
@@ -91,12 +98,22 @@ def commit_units(root: Path, stage: Path, units: Sequence[str], session_id: str,
             shutil.rmtree(root / rel, ignore_errors=True)
         for rel in reversed(moved_old):
             (backup / rel).rename(root / rel)
+        for rel in moved_new:
+            _prune_empty_parents(root, rel)
         journal.unlink(missing_ok=True)
         shutil.rmtree(backup, ignore_errors=True)
         raise
     journal.unlink()
     shutil.rmtree(backup, ignore_errors=True)
     return manifest
+
+
+def _prune_empty_parents(root: Path, rel: str) -> None:
+    """Remove folders a rolled-back commit created (``tables/<kind>/`` of a new kind), up to the root."""
+    parent = (root / rel).parent
+    while parent != root and parent.is_dir() and not any(parent.iterdir()):
+        parent.rmdir()
+        parent = parent.parent
 
 
 def _pid_alive(stage: Path) -> bool:
@@ -125,7 +142,7 @@ def recover(root: Path) -> list[str]:
         backup = _backup(stage)
         manifest = load_manifest(root) if (root / MANIFEST_NAME).exists() else None
         session = next((s for s in manifest.sessions if s.id == entry["session"]), None) if manifest else None
-        committed = session is not None and sorted(f["path"] for f in session.files) == entry["new_files"]
+        committed = session is not None and _file_keys(session.files) == entry["new_files"]
         listed = {f["path"] for s in (manifest.sessions if manifest else ()) for f in s.files}
         for rel in entry["units"]:
             if committed:
@@ -136,6 +153,7 @@ def recover(root: Path) -> list[str]:
                 (backup / rel).rename(root / rel)
             elif (root / rel).exists() and not any(p == rel or p.startswith(rel + "/") for p in listed):
                 shutil.rmtree(root / rel, ignore_errors=True)
+                _prune_empty_parents(root, rel)
         shutil.rmtree(backup, ignore_errors=True)
         shutil.rmtree(stage, ignore_errors=True)
         journal.unlink()
@@ -151,6 +169,24 @@ def recover(root: Path) -> list[str]:
 
 
 def pending_journals(root: Path) -> list[Path]:
-    """Journals of interrupted commits (the dataset needs :func:`recover`)."""
+    """Journals of commits in progress, or interrupted by a crash (then the dataset needs :func:`recover`)."""
     staging = root / STAGING
     return sorted(staging.glob("*.journal.json")) if staging.is_dir() else []
+
+
+def check_no_interrupted_commit(root: Path) -> None:
+    """Raise if a crash interrupted a commit. Waits for a commit in progress (shared lock)."""
+    lock = root / LOCK
+    if not lock.exists():
+        return
+    with open(lock, "rb") as f:
+        fcntl.flock(f.fileno(), fcntl.LOCK_SH)
+        try:
+            journals = pending_journals(root)
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+    if journals:
+        raise InterruptedWriteError(
+            f"a crash interrupted a commit ({journals[0].name}); run 'gazelog recover {root}' to finish or undo it",
+            path=root,
+        )

@@ -23,7 +23,7 @@ from gazelog.timebase import NS_PER_S, check_times
 STREAM_ID = re.compile(r"^[a-z0-9][a-z0-9_.-]*(/[a-z0-9][a-z0-9_.-]*)*$")
 STREAM_ID_MAX = 200
 #: ``builtin_interfaces/Time`` stores seconds as int32: the format ends on 2038-01-19T03:14:07Z.
-MAX_TIME_NS = (2**31 - 1) * NS_PER_S
+MAX_TIME_NS = 2**31 * NS_PER_S - 1
 #: A stream's measured rate may differ from its nominal rate by this fraction (the validator's rule too).
 RATE_TOLERANCE = 0.05
 FRAME_ID = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_./-]*$")
@@ -59,9 +59,10 @@ class StreamData:
 
     @property
     def measured_rate_hz(self) -> float | None:
+        """The rate of the median sampling period, so that gaps (occlusions, drops) do not count."""
         if self.count < 2 or not self.spec.sampled:
             return None
-        return (self.count - 1) * NS_PER_S / float(self.t_ns[-1] - self.t_ns[0])
+        return NS_PER_S / float(np.median(np.diff(self.t_ns)))
 
 
 def _float_column(where: str, value: Any, n: int, *, allow_nan: bool) -> npt.NDArray[np.float64]:
@@ -141,7 +142,7 @@ def prepare_stream(
     t = check_times(t_ns, f"{where} t_ns", strict=spec.sampled)
     n = len(t)
     if n and t[-1] > MAX_TIME_NS:
-        raise InvalidDataError(f"{where} t_ns[{n - 1}]", found=int(t[-1]), expected=f"a time before {MAX_TIME_NS} ns (2038-01-19)")
+        raise InvalidDataError(f"{where} t_ns[{n - 1}]", found=int(t[-1]), expected=f"a time at or before {MAX_TIME_NS} ns (2038-01-19T03:14:07.999999999Z)")
     check_metadata(f"{where} metadata", metadata or {})
     if t_device_ns is None:
         t_dev = t.copy()

@@ -81,7 +81,7 @@ def write_table(table: pa.Table, spec: KindSpec, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(
         table, path, compression="zstd", use_dictionary=dictionary, column_encoding=encoding,
-        row_group_size=ROW_GROUP_ROWS, write_statistics=True,
+        row_group_size=ROW_GROUP_ROWS, write_statistics=True, write_page_checksum=True,
     )
 
 

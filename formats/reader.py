@@ -13,6 +13,7 @@ import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 from gazelog.formats.cdr import CdrReader
+from gazelog.formats.commit import check_no_interrupted_commit
 from gazelog.formats.codecs import StreamCodec
 from gazelog.formats.kinds import SESSION_COLUMN, STREAM_COLUMN, TIME_COLUMN, StreamKind, kind_spec
 from gazelog.formats.manifest import Manifest, SessionInfo, StreamInfo, load_manifest
@@ -51,6 +52,7 @@ class DatasetReader:
     def __init__(self, path: str | Path) -> None:
         self.root = Path(path)
         self.manifest: Manifest = load_manifest(self.root)
+        check_no_interrupted_commit(self.root)
 
     def __enter__(self) -> DatasetReader:
         return self

@@ -13,7 +13,9 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from gazelog.formats.codecs import StreamCodec
+from gazelog.formats.commit import STAGING, pending_journals
 from gazelog.formats.content import content_digest, file_sha256
+from gazelog.formats.inputs import RATE_TOLERANCE
 from gazelog.formats.kinds import STREAM_COLUMN, kind_spec
 from gazelog.formats.manifest import MANIFEST_NAME, Manifest, SessionInfo, StreamInfo, load_manifest
 from gazelog.formats.mcap_io import image_topic
@@ -21,8 +23,6 @@ from gazelog.formats.parquet_io import table_columns
 
 from gazelog.errors import GazelogError
 
-#: A stream's measured rate may differ from its nominal rate by this fraction.
-RATE_TOLERANCE = 0.05
 #: Clock fits whose ``confidence`` is below this get a warning.
 SYNC_CONFIDENCE_WARNING = 0.5
 
@@ -161,12 +161,19 @@ def _check_mcap(root: Path, s: SessionInfo, report: ValidationReport) -> None:
             if header.profile != "ros2":
                 report.error(s.mcap, "header", f"profile {header.profile!r}, expected 'ros2'")
             by_topic = {st.topic: st for st in s.streams}
+            channels_seen: set[int] = set()
+            late_publish: set[str] = set()
             for schema, channel, msg in reader.iter_messages(topics=list(by_topic)):
-                if channel.message_encoding != "cdr" or (schema is not None and schema.encoding != "ros2msg"):
-                    report.error(s.mcap, f"channel {channel.topic}", "expected cdr messages with ros2msg schemas")
-                if schema is not None and schema.name != kind_spec(by_topic[channel.topic].kind).msg_type:
-                    report.error(s.mcap, f"channel {channel.topic}", f"schema {schema.name!r} does not match its kind")
-                if msg.publish_time != msg.log_time:
+                if channel.id not in channels_seen:
+                    channels_seen.add(channel.id)
+                    if channel.message_encoding != "cdr" or (schema is not None and schema.encoding != "ros2msg"):
+                        report.error(s.mcap, f"channel {channel.topic}", "expected cdr messages with ros2msg schemas")
+                    expected_type = kind_spec(by_topic[channel.topic].kind).msg_type
+                    if schema is None or schema.name != expected_type:
+                        found = None if schema is None else schema.name
+                        report.error(s.mcap, f"channel {channel.topic}", f"schema {found!r}, expected {expected_type!r}")
+                if msg.publish_time != msg.log_time and channel.topic not in late_publish:
+                    late_publish.add(channel.topic)
                     report.error(s.mcap, f"channel {channel.topic}", "publish time differs from log time")
                 payloads[channel.topic].append(msg.data)
                 times[channel.topic].append(msg.log_time)
@@ -184,6 +191,10 @@ def _check_mcap(root: Path, s: SessionInfo, report: ValidationReport) -> None:
         log = np.array(times.get(st.topic, []), dtype=np.int64)
         if not np.array_equal(log, cols["t_ns"]):
             report.error(s.mcap, f"stream {st.id}", "header stamps differ from log times")
+        bad = codec.frame_mismatch(payloads.get(st.topic, []))
+        if bad >= 0:
+            report.error(s.mcap, f"stream {st.id}", f"message {bad}: header frame id (or constant fields) differ "
+                         f"from the stream's frame {st.frame_id!r}")
         _compare(report, s.mcap, st, cols["t_ns"], content_digest(codec.spec, cols["t_ns"], cols), "MCAP")
         report.checked["mcap_streams"] += 1
 
@@ -192,16 +203,19 @@ def _check_table(root: Path, s: SessionInfo, f: dict[str, Any], report: Validati
     path = root / f["path"]
     spec = kind_spec(f["kind"])
     try:
-        table = pq.read_table(path)
+        table = pq.read_table(path, page_checksum_verification=True)
     except (pa.ArrowInvalid, OSError) as exc:
         report.error(f["path"], "parquet", f"corrupt or truncated Parquet file ({exc})")
         return
-    expected = spec.arrow_schema()
-    if not table.schema.remove_metadata().equals(expected.remove_metadata()):
-        report.error(f["path"], "schema", f"schema differs from the {spec.kind.value!r} table schema of the spec")
+    mismatch = _schema_mismatch(table.schema, spec.arrow_schema())
+    if mismatch:
+        report.error(f["path"], "schema", f"{mismatch} (the {spec.kind.value!r} table schema of the spec)")
         return
     meta = table.schema.metadata or {}
-    for key in (b"gazelog.format_version", b"gazelog.kind", b"gazelog.units", b"gazelog.streams"):
+    session_key = meta.get(b"gazelog.session", s.id.encode()).decode()
+    if session_key != s.id:
+        report.error(f["path"], "schema metadata", f"gazelog.session {session_key!r}, expected {s.id!r}")
+    for key in (b"gazelog.format_version", b"gazelog.kind", b"gazelog.session", b"gazelog.units", b"gazelog.streams"):
         if key not in meta:
             report.error(f["path"], "schema metadata", f"missing key {key.decode()!r}")
     if meta.get(b"gazelog.kind", spec.kind.value.encode()) != spec.kind.value.encode():
@@ -226,9 +240,13 @@ def _check_video(root: Path, s: SessionInfo, f: dict[str, Any], report: Validati
 
     frames = [st for st in s.streams if st.video == f["path"]]
     if len(frames) != 1:
-        report.error(f["path"], "video", "no video_frame stream refers to this file")
+        names = [st.id for st in frames]
+        report.error(f["path"], "video", f"expected exactly one stream referring to this file, found {names}")
         return
     st = frames[0]
+    if st.kind != "video_frame":
+        report.error(f["path"], f"stream {st.id}", f"kind {st.kind!r} refers to a video file, expected 'video_frame'")
+        return
     try:
         with open(root / f["path"], "rb") as fh:
             reader = make_reader(fh, validate_crcs=True)
@@ -242,6 +260,12 @@ def _check_video(root: Path, s: SessionInfo, f: dict[str, Any], report: Validati
 
 
 def _check_strays(root: Path, manifest: Manifest, report: ValidationReport) -> None:
+    for journal in pending_journals(root):
+        report.error(journal.relative_to(root).as_posix(), "dataset",
+                     f"a crash interrupted a commit; run 'gazelog recover {root}' to finish or undo it")
+    staging = root / STAGING
+    if staging.is_dir() and not pending_journals(root) and any(staging.iterdir()):
+        report.warn(STAGING, "dataset", "staging folders left by an interrupted write (a writer removes them)")
     listed = {f["path"] for s in manifest.sessions for f in s.files}
     for top in ("sessions", "tables"):
         base = root / top
@@ -251,3 +275,20 @@ def _check_strays(root: Path, manifest: Manifest, report: ValidationReport) -> N
             rel = p.relative_to(root).as_posix()
             if p.is_file() and rel not in listed:
                 report.warn(rel, "dataset", "file not listed in the manifest (left over from an interrupted write?)")
+
+
+def _plain(t: pa.DataType) -> pa.DataType:
+    """A dictionary-encoded column is its value type, as a non-Arrow writer would store it."""
+    return t.value_type if pa.types.is_dictionary(t) else t
+
+
+def _schema_mismatch(actual: pa.Schema, expected: pa.Schema) -> str:
+    """What differs between a file's schema and the spec's, ignoring dictionary encoding ("" if nothing)."""
+    if actual.names != expected.names:
+        return f"columns {actual.names}, expected {expected.names}"
+    for a, e in zip(actual, expected, strict=True):
+        if not _plain(a.type).equals(_plain(e.type)) and not (
+            pa.types.is_large_string(_plain(a.type)) and pa.types.is_string(_plain(e.type))
+        ):
+            return f"column {a.name!r} has type {a.type}, expected {e.type}"
+    return ""

@@ -1,55 +1,57 @@
-"""Writing datasets: sessions are built in a staging folder and committed atomically.
+"""Writing datasets: :class:`DatasetWriter` opens or creates one, :class:`SessionWriter` collects a
+session's streams (checking each as it is added) and commits them atomically.
 
-A session is committed by moving its files into place and then replacing the manifest, which
-is the commit record: readers only see files the manifest lists. A failure at any point before
-the manifest is replaced puts back whatever was there before, so nothing already in the
-dataset is lost. Concurrent writers (``gazelog convert study --jobs N``) stage in parallel and
-serialise their commits with a lock on the dataset folder.
+The manifest is the commit record: readers only see files it lists. A session is written to a
+staging folder and moved into place by :mod:`gazelog.formats.commit`, so a failure at any
+point, a crash included, loses nothing the dataset already had. Concurrent writers (one per
+process, e.g. ``gazelog convert study --jobs N``) stage in parallel and take turns to commit.
 """
 
 from __future__ import annotations
 
 import contextlib
-import fcntl
-import shutil
-import uuid
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, replace
-from datetime import UTC, datetime
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from gazelog.formats.content import content_digest, file_sha256
-from gazelog.formats.inputs import STREAM_ID, StreamData, prepare_stream
-from gazelog.formats.kinds import KINDS, StreamKind
+
+from gazelog.clock import ClockModel, identity_clock
+from gazelog.errors import InvalidDataError, ManifestError, NotADatasetError, SessionExistsError, UsageError
+from gazelog.formats.commit import (
+    LOCK,
+    STAGING,
+    commit_units,
+    dataset_lock,
+    discard_stage,
+    new_stage,
+    recover,
+)
+from gazelog.formats.content import file_sha256
+from gazelog.formats.inputs import StreamData, check_metadata, prepare_stream
+from gazelog.formats.kinds import StreamKind
 from gazelog.formats.manifest import (
-    FORMAT_VERSION,
     MANIFEST_NAME,
     Manifest,
     SessionInfo,
-    StreamInfo,
+    consistency_problems,
     load_manifest,
-    save_manifest,
+    schema_problems,
 )
-from gazelog.formats.mcap_io import (
-    Attachment,
-    CameraIntrinsics,
-    StaticTransform,
-    write_session_mcap,
-    write_video_mcap,
-)
-from gazelog.formats.parquet_io import TABLE_FILE, build_table, table_dir, write_table
+from gazelog.formats.mcap_io import Attachment, CameraIntrinsics, StaticTransform
+from gazelog.formats.session_files import SessionContent, VideoInput, session_units, write_session_files
 
-from gazelog.clock import ClockModel, identity_clock
-from gazelog.errors import InvalidDataError, NotADatasetError, SessionExistsError, UsageError
+__all__ = ["LOCK", "REFERENCE_CLOCK", "STAGING", "DatasetWriter", "SessionWriter"]
 
-STAGING = ".gazelog-staging"
-LOCK = ".gazelog.lock"
 #: A stream on this clock is already in synchronised time (its clock model is the identity).
 REFERENCE_CLOCK = "reference"
+#: MCAP metadata record names gazelog writes itself.
+RESERVED_METADATA_PREFIX = "gazelog."
+SESSION_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
 
 
 def _version() -> str:
@@ -58,35 +60,13 @@ def _version() -> str:
     return __version__
 
 
-def session_mcap_path(session_id: str) -> str:
-    return f"sessions/{session_id}/session.mcap"
-
-
-def video_mcap_path(session_id: str, stream_id: str) -> str:
-    return f"sessions/{session_id}/video/{stream_id}.mcap"
-
-
-@contextlib.contextmanager
-def dataset_lock(root: Path) -> Iterator[None]:
-    with open(root / LOCK, "a+b") as f:
-        fcntl.flock(f.fileno(), fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
-
-
-@dataclass(frozen=True)
-class _Video:
-    frames: StreamData
-    images: Iterable[bytes] | None
-    image_format: str
-    intrinsics: CameraIntrinsics | None
-    gaze_stream: str | None
-
-
 class DatasetWriter:
-    """Create or extend a dataset. Use as a context manager; sessions via :meth:`session`."""
+    """Create or extend a dataset. Use as a context manager; sessions via :meth:`session`.
+
+    A new dataset needs ``study`` metadata (at least ``id`` and ``name``); its folder and
+    manifest appear with the first committed session. Opening an existing dataset finishes or
+    undoes any commit a crash interrupted.
+    """
 
     def __init__(
         self,
@@ -96,29 +76,32 @@ class DatasetWriter:
         participants: Sequence[str | Mapping[str, Any]] = (),
     ) -> None:
         self.root = Path(root)
+        self._study = dict(study) if study is not None else None
         #: The manifest of a dataset that does not exist yet; it is created by the first commit.
         self._pending: Manifest | None = None
         if (self.root / MANIFEST_NAME).exists():
-            manifest = load_manifest(self.root)
-            if study is not None and dict(study) != manifest.study:
-                raise UsageError(
-                    f"the dataset's study is {manifest.study.get('id')!r}; "
-                    f"it cannot be changed to {study.get('id')!r} by a writer",
-                    path=self.root,
-                )
+            with dataset_lock(self.root):
+                recover(self.root)
+            self._check_study(load_manifest(self.root))
         else:
             if self.root.exists() and (not self.root.is_dir() or any(self.root.iterdir())):
                 raise NotADatasetError(
-                    "exists and is not an empty folder or a gazelog dataset; refusing to write into it",
-                    path=self.root,
+                    "exists and is not an empty folder or a gazelog dataset; refusing to write into it", path=self.root
                 )
-            if study is None or "id" not in study or "name" not in study:
+            if self._study is None or "id" not in self._study or "name" not in self._study:
                 raise UsageError("a new dataset needs study metadata with at least 'id' and 'name'", path=self.root)
-            self._pending = Manifest(study=dict(study), participants=(), sessions=(), created_by=f"gazelog {_version()}")
-        self._participants = [
+            self._pending = Manifest(study=self._study, participants=(), sessions=(), created_by=f"gazelog {_version()}")
+        self.participants = [
             {"id": p, "metadata": {}} if isinstance(p, str) else {"metadata": {}, **dict(p)} for p in participants
         ]
         self._closed = False
+
+    def _check_study(self, manifest: Manifest) -> None:
+        if self._study is not None and self._study != manifest.study:
+            raise UsageError(
+                f"the dataset's study is {manifest.study.get('id')!r}; a writer cannot change it to "
+                f"{self._study.get('id')!r}", path=self.root,
+            )
 
     def __enter__(self) -> DatasetWriter:
         return self
@@ -143,9 +126,8 @@ class DatasetWriter:
         if self._closed:
             raise UsageError("the dataset writer is closed", path=self.root)
         return SessionWriter(
-            self, session_id, participants=tuple(participants), overwrite=overwrite,
-            metadata=dict(metadata or {}), converter=converter,
-            converter_version=converter_version or _version(), options=dict(options or {}),
+            self, session_id, participants=tuple(participants), overwrite=overwrite, metadata=dict(metadata or {}),
+            converter=converter, converter_version=converter_version or _version(), options=dict(options or {}),
         )
 
     def manifest(self) -> Manifest:
@@ -157,18 +139,47 @@ class DatasetWriter:
     def has_session(self, session_id: str) -> bool:
         return any(s.id == session_id for s in self.manifest().sessions)
 
+    def _updated(self, current: Manifest | None, info: SessionInfo, overwrite: bool) -> Manifest:
+        """The manifest with ``info`` in it; checked against the schema before anything moves."""
+        if current is None:
+            assert self._pending is not None
+            current = self._pending
+        else:
+            self._check_study(current)
+        if not overwrite and any(s.id == info.id for s in current.sessions):
+            raise SessionExistsError(f"session {info.id!r} was added to the dataset meanwhile", path=self.root)
+        known = {p["id"] for p in current.participants}
+        extra = [p for p in self.participants if p["id"] not in known]
+        named = known | {p["id"] for p in extra}
+        extra += [{"id": p, "metadata": {}} for p in info.participants if p not in named]
+        sessions = (*(s for s in current.sessions if s.id != info.id), info)
+        manifest = replace(current, sessions=sessions, participants=current.participants + tuple(extra))
+        data = manifest.to_json()
+        problems = schema_problems(data) or consistency_problems(data)
+        if problems:
+            pointer, found, expected = problems[0]
+            raise ManifestError(self.root / MANIFEST_NAME, pointer=pointer, found=found, expected=expected)
+        return manifest
+
 
 class SessionWriter:
-    """Collects a session's streams (each checked as it is added) and commits them in one pass."""
+    """Collects a session's streams, each checked as it is added, and commits them in one pass.
+
+    Add clocks before the streams that use them (streams on the clock ``"reference"`` need
+    none); a stream given no device times gets ``clock.to_device(t_ns)``.
+    """
 
     def __init__(
         self, dataset: DatasetWriter, session_id: str, *, participants: tuple[str, ...], overwrite: bool,
         metadata: dict[str, Any], converter: str, converter_version: str, options: dict[str, Any],
     ) -> None:
-        import re
-
-        if not re.match(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", session_id):
-            raise InvalidDataError("session id", found=repr(session_id), expected="letters, digits, '_', '.', '-'")
+        if not isinstance(session_id, str) or not SESSION_ID.match(session_id):
+            raise InvalidDataError("session id", found=repr(session_id),
+                                   expected="1-128 letters, digits, '_', '.', '-' (starting with a letter or digit)")
+        for p in participants:
+            if not isinstance(p, str) or not SESSION_ID.match(p):
+                raise InvalidDataError("participant id", found=repr(p), expected="letters, digits, '_', '.', '-'")
+        check_metadata(f"session {session_id!r} metadata", metadata)
         self.dataset = dataset
         self.id = session_id
         self.participants = participants
@@ -178,8 +189,8 @@ class SessionWriter:
         self.converter_version = converter_version
         self.options = options
         self._streams: dict[str, StreamData] = {}
-        self._videos: dict[str, _Video] = {}
-        self._clocks: dict[str, ClockModel] = {}
+        self._videos: dict[str, tuple[StreamData, Iterable[bytes], str, CameraIntrinsics | None, str | None]] = {}
+        self._clocks: dict[str, ClockModel] = {REFERENCE_CLOCK: identity_clock(REFERENCE_CLOCK, "the session's reference clock")}
         self._static: list[StaticTransform] = []
         self._attachments: list[Attachment] = []
         self._mcap_metadata: dict[str, dict[str, str]] = {}
@@ -193,6 +204,13 @@ class SessionWriter:
 
     # -- collecting -------------------------------------------------------------------
     def add_clock(self, clock: ClockModel) -> None:
+        if clock.clock_id == REFERENCE_CLOCK and clock.segments:
+            raise InvalidDataError(f"clock {REFERENCE_CLOCK!r}", found=f"{len(clock.segments)} segments",
+                                   expected="no segments: the reference clock is the identity")
+        if any(s.clock == clock.clock_id for s in self._streams.values()):
+            raise InvalidDataError(f"clock {clock.clock_id!r}", found="streams already added on it",
+                                   expected="clocks added before the streams that use them")
+        check_metadata(f"clock {clock.clock_id!r} quality", clock.quality)
         self._clocks[clock.clock_id] = clock
 
     def add_stream(self, kind: StreamKind | str, stream_id: str, t_ns: npt.ArrayLike, columns: Mapping[str, Any],
@@ -200,10 +218,22 @@ class SessionWriter:
         """Add a stream; ``info`` as :func:`gazelog.formats.inputs.prepare_stream` takes it."""
         if stream_id in self._streams:
             raise InvalidDataError("stream id", found=repr(stream_id), expected="a stream id not yet used in this session")
+        clock = info.get("clock")
+        if clock not in self._clocks:
+            raise InvalidDataError(f"stream {stream_id!r} clock", found=repr(clock),
+                                   expected=f"a clock added with add_clock ({sorted(self._clocks)})")
+        if info.get("t_device_ns") is None:
+            times = np.asarray(t_ns)
+            if times.dtype.kind in "iu" and times.ndim == 1:
+                info = {**info, "t_device_ns": self._clocks[clock].to_device(times)}
         data = prepare_stream(kind, stream_id, t_ns, columns, **info)
         if data.participant is not None and data.participant not in self.participants:
             raise InvalidDataError(f"stream {stream_id!r} participant", found=repr(data.participant),
                                    expected=f"one of the session's participants {list(self.participants)}")
+        for ref in data.derived_from:
+            if ref not in self._streams:
+                raise InvalidDataError(f"stream {stream_id!r} derived_from", found=repr(ref),
+                                       expected="streams added to this session before it")
         self._streams[stream_id] = data
         return data
 
@@ -221,14 +251,18 @@ class SessionWriter:
         gaze_stream: str | None = None,
         **info: Any,
     ) -> StreamData:
-        """A ``video_frame`` stream; with ``images`` (one encoded image per frame, consumed
-        lazily at commit) also the session's video MCAP for it, with a gaze overlay from
-        ``gaze_stream`` when given."""
+        """A ``video_frame`` stream; with ``images`` (one encoded image per frame, consumed lazily
+        at commit) also the session's video MCAP for it, with a gaze overlay from ``gaze_stream``."""
+        if gaze_stream is not None and (
+            gaze_stream not in self._streams or self._streams[gaze_stream].spec.kind is not StreamKind.GAZE
+        ):
+            raise InvalidDataError(f"video {stream_id!r} gaze_stream", found=repr(gaze_stream),
+                                   expected="a gaze stream added to this session before the video")
         n = len(np.asarray(frame_index))
         cols = {"frame_index": frame_index, "width_px": np.full(n, width_px), "height_px": np.full(n, height_px)}
         data = self.add_stream(StreamKind.VIDEO_FRAME, stream_id, t_ns, cols, **info)
         if images is not None:
-            self._videos[stream_id] = _Video(data, images, image_format, intrinsics, gaze_stream)
+            self._videos[stream_id] = (data, images, image_format, intrinsics, gaze_stream)
         return data
 
     def add_static_transform(self, parent: str, child: str, translation_m: Sequence[float],
@@ -237,18 +271,22 @@ class SessionWriter:
         if q.shape != (4,) or abs(np.linalg.norm(q) - 1.0) > 1e-6:
             raise InvalidDataError(f"static transform {parent}->{child}", found=q.tolist(), expected="a unit xyzw quaternion")
         t = tuple(float(v) for v in translation_m)
-        if len(t) != 3:
-            raise InvalidDataError(f"static transform {parent}->{child}", found=t, expected="3 translation values")
+        if len(t) != 3 or not np.all(np.isfinite(t)):
+            raise InvalidDataError(f"static transform {parent}->{child}", found=t, expected="3 finite translation values")
         self._static.append(StaticTransform(parent, child, (t[0], t[1], t[2]), (q[0], q[1], q[2], q[3])))
 
     def add_attachment(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
         self._attachments.append(Attachment(name, bytes(data), media_type))
 
     def add_metadata(self, name: str, record: Mapping[str, Any]) -> None:
+        """An MCAP metadata record (values are stored as text)."""
+        if name.startswith(RESERVED_METADATA_PREFIX):
+            raise InvalidDataError("metadata record name", found=repr(name),
+                                   expected=f"a name not starting with {RESERVED_METADATA_PREFIX!r} (gazelog's own records)")
         self._mcap_metadata[name] = {str(k): str(v) for k, v in record.items()}
 
     def add_source(self, path: str | Path, *, role: str = "", name: str | None = None) -> None:
-        """Record a source file in the provenance (its sha256 and size)."""
+        """Record a source file in the provenance (its sha256 and size); ``name`` is how to list it."""
         p = Path(path)
         self._sources.append({"path": name or str(p), "sha256": file_sha256(p), "size_bytes": p.stat().st_size, "role": role})
 
@@ -260,176 +298,44 @@ class SessionWriter:
         if exc_type is None and self.committed is None:
             self.commit()
 
-    def _check(self) -> None:
+    def _content(self) -> SessionContent:
         if not self._streams:
             raise InvalidDataError(f"session {self.id!r}", found="no streams", expected="at least one stream")
-        for s in self._streams.values():
-            if s.clock == REFERENCE_CLOCK:
-                self._clocks.setdefault(s.clock, identity_clock(s.clock, "the session's reference clock"))
-            if s.clock not in self._clocks:
-                raise InvalidDataError(f"stream {s.id!r} clock", found=repr(s.clock),
-                                       expected=f"a clock added with add_clock ({sorted(self._clocks)}) or 'reference'")
-        for v in self._videos.values():
-            g = v.gaze_stream
-            if g is not None and (g not in self._streams or self._streams[g].spec.kind is not StreamKind.GAZE):
-                raise InvalidDataError(f"video {v.frames.id!r} gaze_stream", found=repr(g), expected="a gaze stream of this session")
-        for sid in self._streams:
-            if not STREAM_ID.match(sid):
-                raise InvalidDataError("stream id", found=sid, expected=STREAM_ID.pattern)
+        used = {s.clock for s in self._streams.values()}
+        videos = [
+            VideoInput(frames, images, fmt, intr, self._streams[g] if g else None)
+            for frames, images, fmt, intr, g in self._videos.values()
+        ]
+        return SessionContent(
+            session_id=self.id, study_id=str(self.dataset.manifest().study.get("id", "")),
+            participants=self.participants, streams=list(self._streams.values()), videos=videos,
+            clocks=[c for c in self._clocks.values() if c.clock_id in used or c.clock_id != REFERENCE_CLOCK],
+            static_transforms=self._static, attachments=self._attachments, mcap_metadata=self._mcap_metadata,
+            sources=self._sources, metadata=self.metadata, converter=self.converter,
+            converter_version=self.converter_version, options=self.options,
+        )
 
     def commit(self) -> SessionInfo:
-        """Write everything and make the session visible; raises before touching the dataset on bad input."""
+        """Write everything and make the session visible; bad input raises before the dataset changes."""
         if self.committed is not None:
             raise UsageError(f"session {self.id!r} is already committed")
-        self._check()
+        content = self._content()
         root = self.dataset.root
         created = not root.exists()
-        stage = root / STAGING / f"{self.id}-{uuid.uuid4().hex[:12]}"
-        stage.mkdir(parents=True)
+        stage = new_stage(root, self.id)
         try:
-            info = self._write(stage)
+            info = write_session_files(stage, content, f"gazelog {_version()}")
             with dataset_lock(root):
-                self.committed = self._move_and_record(stage, info)
+                old = next((s for s in self.dataset.manifest().sessions if s.id == self.id), None)
+                units = session_units(self.id, info.files) | (session_units(self.id, old.files) if old else set())
+                commit_units(root, stage, sorted(units), self.id, info.files,
+                             lambda current: self.dataset._updated(current, info, self.overwrite))
+            self.committed = info
         finally:
-            shutil.rmtree(stage, ignore_errors=True)
-            with contextlib.suppress(OSError):
-                (root / STAGING).rmdir()
+            discard_stage(root, stage)
             if created and self.committed is None:
                 # The dataset did not exist before this failed first commit: leave no trace.
                 (root / LOCK).unlink(missing_ok=True)
                 with contextlib.suppress(OSError):
                     root.rmdir()
-        return self.committed
-
-    def _write(self, stage: Path) -> SessionInfo:
-        streams = sorted(self._streams.values(), key=lambda s: s.id)
-        start = min(int(s.t_ns[0]) for s in streams if s.count) if any(s.count for s in streams) else 0
-        stop = max(int(s.t_ns[-1]) + 1 for s in streams if s.count) if any(s.count for s in streams) else 0
-        library = f"gazelog {_version()}"
-        files: list[dict[str, Any]] = []
-        mcap_rel = session_mcap_path(self.id)
-        (stage / mcap_rel).parent.mkdir(parents=True, exist_ok=True)
-        meta = {
-            "gazelog.session": {
-                "session": self.id, "participants": ",".join(self.participants), "format_version": FORMAT_VERSION,
-                "study": str(self.dataset.manifest().study.get("id", "")),
-                **{f"metadata.{k}": str(v) for k, v in self.metadata.items()},
-            },
-            **{f"gazelog.clock.{c.clock_id}": _flat_clock(c) for c in self._clocks.values()},
-            **self._mcap_metadata,
-        }
-        with open(stage / mcap_rel, "wb") as f:
-            write_session_mcap(f, library=library, streams=streams, static_transforms=self._static,
-                               attachments=self._attachments, metadata=meta, start_ns=start)
-        files.append({"path": mcap_rel, "role": "mcap"})
-        video_paths: dict[str, str] = {}
-        for sid, v in sorted(self._videos.items()):
-            rel = video_mcap_path(self.id, sid)
-            (stage / rel).parent.mkdir(parents=True, exist_ok=True)
-            pixels = _gaze_pixels(v, self._streams[v.gaze_stream]) if v.gaze_stream else None
-            assert v.images is not None
-            with open(stage / rel, "wb") as f:
-                write_video_mcap(f, library=library, frames=v.frames, images=v.images, image_format=v.image_format,
-                                 intrinsics=v.intrinsics, gaze_pixels=pixels)
-            files.append({"path": rel, "role": "video_mcap"})
-            video_paths[sid] = rel
-        by_kind: dict[StreamKind, list[StreamData]] = {}
-        for s in streams:
-            by_kind.setdefault(s.spec.kind, []).append(s)
-        for kind, group in sorted(by_kind.items(), key=lambda kv: kv[0].value):
-            spec = KINDS[kind]
-            rel = f"{table_dir(kind.value, self.id)}/{TABLE_FILE}"
-            write_table(build_table(spec, self.id, group), spec, stage / rel)
-            files.append({"path": rel, "role": "table", "kind": kind.value})
-        for entry in files:
-            p = stage / entry["path"]
-            entry["sha256"] = file_sha256(p)
-            entry["size_bytes"] = p.stat().st_size
-        stream_infos = tuple(
-            StreamInfo(
-                id=s.id, kind=s.spec.kind.value, topic=s.topic, device=s.device, frame_id=s.frame_id, clock=s.clock,
-                units={c.name: c.unit for c in s.spec.columns if c.unit}, sample_count=s.count,
-                start_ns=int(s.t_ns[0]) if s.count else start, stop_ns=int(s.t_ns[-1]) + 1 if s.count else start,
-                content_sha256=content_digest(s.spec, s.t_ns, s.columns), participant=s.participant,
-                rate_hz=s.rate_hz, measured_rate_hz=s.measured_rate_hz, child_frame_id=s.child_frame_id,
-                video=video_paths.get(s.id), joints=s.joints, derived_from=s.derived_from, metadata=s.metadata,
-            )
-            for s in streams
-        )
-        provenance = {
-            "converter": self.converter, "converter_version": self.converter_version,
-            "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-            "sources": list(self._sources), "options": {k: _json_scalar(v) for k, v in self.options.items()},
-        }
-        return SessionInfo(
-            id=self.id, participants=self.participants, start_ns=start, stop_ns=stop, mcap=mcap_rel,
-            streams=stream_infos, clocks=tuple(sorted(self._clocks.values(), key=lambda c: c.clock_id)),
-            provenance=provenance, files=tuple(files), metadata=self.metadata,
-        )
-
-    def _move_and_record(self, stage: Path, info: SessionInfo) -> SessionInfo:
-        root = self.dataset.root
-        manifest = self.dataset.manifest()
-        old = next((s for s in manifest.sessions if s.id == self.id), None)
-        if old is not None and not self.overwrite:
-            raise SessionExistsError(f"session {self.id!r} was added to the dataset meanwhile", path=root)
-        units = {f"sessions/{self.id}"} | {str(Path(f["path"]).parent) for f in info.files if f["role"] == "table"}
-        if old is not None:
-            units |= {str(Path(f["path"]).parent) for f in old.files if f["role"] == "table"}
-        backup = stage.with_name(stage.name + ".old")
-        moved_old: list[str] = []
-        moved_new: list[str] = []
-        try:
-            for rel in sorted(units):
-                if (root / rel).exists():
-                    (backup / rel).parent.mkdir(parents=True, exist_ok=True)
-                    (root / rel).rename(backup / rel)
-                    moved_old.append(rel)
-            for rel in sorted(units):
-                if (stage / rel).exists():
-                    (root / rel).parent.mkdir(parents=True, exist_ok=True)
-                    (stage / rel).rename(root / rel)
-                    moved_new.append(rel)
-            known = {p["id"] for p in manifest.participants}
-            extra = [p for p in self.dataset._participants if p["id"] not in known]
-            extra += [{"id": p, "metadata": {}} for p in info.participants if p not in known and p not in {e["id"] for e in extra}]
-            sessions = tuple(s for s in manifest.sessions if s.id != self.id) + (info,)
-            save_manifest(root, replace(manifest, sessions=sessions, participants=manifest.participants + tuple(extra)))
-        except BaseException:
-            for rel in reversed(moved_new):
-                shutil.rmtree(root / rel, ignore_errors=True)
-            for rel in reversed(moved_old):
-                (backup / rel).rename(root / rel)
-            raise
-        finally:
-            shutil.rmtree(backup, ignore_errors=True)
         return info
-
-
-def _flat_clock(c: ClockModel) -> dict[str, str]:
-    import json
-
-    return {"model": json.dumps(c.to_json(), sort_keys=True)}
-
-
-def _json_scalar(v: Any) -> Any:
-    return v if isinstance(v, str | int | float | bool) or v is None else str(v)
-
-
-def _gaze_pixels(video: _Video, gaze: StreamData) -> list[tuple[float, float] | None]:
-    """For each frame, the gaze sample nearest in time (within one frame period) in pixels."""
-    ft = video.frames.t_ns
-    gt = gaze.t_ns
-    if len(gt) == 0:
-        return [None] * len(ft)
-    j = np.clip(np.searchsorted(gt, ft), 1, len(gt) - 1) if len(gt) > 1 else np.zeros(len(ft), dtype=np.int64)
-    if len(gt) > 1:
-        j = np.where(np.abs(gt[j - 1] - ft) <= np.abs(gt[j] - ft), j - 1, j)
-    period = int(np.median(np.diff(ft))) if len(ft) > 1 else 1 << 62
-    w = video.frames.columns["width_px"]
-    h = video.frames.columns["height_px"]
-    nx = gaze.columns["norm_x"][j]
-    ny = gaze.columns["norm_y"][j]
-    conf = gaze.columns["confidence"][j]
-    ok = (np.abs(gt[j] - ft) <= period) & np.isfinite(nx) & np.isfinite(ny) & (conf >= 0.6)
-    return [(float(nx[i] * w[i]), float((1.0 - ny[i]) * h[i])) if ok[i] else None for i in range(len(ft))]

@@ -36,6 +36,9 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("session", nargs="?")
     i.add_argument("--json", action="store_true")
 
+    r = sub.add_parser("recover", help="finish or undo a commit that a crash interrupted")
+    r.add_argument("dataset", type=Path)
+
     d = sub.add_parser("demo", help="the main job: simulate, write, validate and summarise a study")
     d.add_argument("--out", type=Path, default=Path("gazelog-demo"), help="output folder (default: ./gazelog-demo)")
     d.add_argument("--sessions", type=int, default=2)
@@ -48,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     out = Console()
+    if not out.is_terminal:
+        # Piped output (grep, files): wide enough that tables never truncate stream ids.
+        out = Console(width=200)
     err = Console(stderr=True)
     try:
         if args.command == "validate":
@@ -56,6 +62,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _info(args, out)
         if args.command == "demo":
             return _demo(args, out, err)
+        if args.command == "recover":
+            return _recover(args, out)
     except GazelogError as exc:
         # soft_wrap: one line per error, never a file path broken at the console width.
         err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
@@ -139,6 +147,18 @@ def _info(args: argparse.Namespace, out: Console) -> int:
                       "-" if seg is None else f"{seg['offset_ns'] / NS_PER_S:.6f}",
                       "-" if seg is None else f"{seg['drift_ppm']:.2f}", quality)
         out.print(c)
+    return 0
+
+
+def _recover(args: argparse.Namespace, out: Console) -> int:
+    from gazelog.formats.commit import dataset_lock, recover
+    from gazelog.formats.manifest import load_manifest
+
+    load_manifest(args.dataset)
+    with dataset_lock(args.dataset):
+        done = recover(args.dataset)
+    for line in done or ["nothing to recover"]:
+        out.print(f"{args.dataset}: {line}", markup=False, highlight=False, soft_wrap=True)
     return 0
 
 

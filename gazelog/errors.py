@@ -90,6 +90,10 @@ class SessionExistsError(GazelogError):
     exit_code = 3
 
 
+class InterruptedWriteError(GazelogError):
+    """A crash interrupted a commit; ``gazelog recover DATASET`` (or opening a writer) repairs it."""
+
+
 class NotFoundError(GazelogError, LookupError):
     """A session, stream, topic or column that was asked for does not exist."""
 

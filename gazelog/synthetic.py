@@ -192,4 +192,4 @@ def write_synthetic_session(sw: SessionWriter, *, duration_s: float, seed: int, 
         sw.add_attachment(f"{pid}/world.intrinsics.json", json.dumps(camera).encode(), "application/json")
         sw.add_static_transform(f"{pid}/head", f"{pid}/world_camera_optical", (0.08, 0.0, 0.02),
                                 tuple(Rotation.from_euler("ZX", [-90, -90], degrees=True).as_quat()))
-    sw.add_metadata("gazelog.synthetic", {"seed": seed, "duration_s": duration_s})
+    sw.add_metadata("synthetic", {"seed": seed, "duration_s": duration_s})

@@ -19,7 +19,8 @@ from conftest import (
 
 import gazelog
 from gazelog.errors import InvalidDataError, NotADatasetError, NotFoundError, SessionExistsError, UsageError
-from gazelog.formats import writer as writer_module
+from gazelog.formats import commit as commit_module
+from gazelog.formats import session_files as session_files_module
 from gazelog.formats.content import content_digest
 from gazelog.formats.kinds import KINDS, StreamKind
 from gazelog.formats.validate import validate_dataset
@@ -201,13 +202,12 @@ def test_unknown_kind_raises_not_found(root: Path) -> None:
     assert_untouched(root, before)
 
 
-def test_unknown_clock_raises_at_commit_before_writing(root: Path) -> None:
+def test_unknown_clock_raises_when_the_stream_is_added(root: Path) -> None:
     before = snapshot(root)
     with DatasetWriter(root) as w:
         sw = w.session("new", participants=["p1"])
-        build_stream(StreamKind.POSE, N, 3, stream_id="p1/head", clock="lab-pc").add_to(sw)
         with pytest.raises(InvalidDataError, match=r"stream 'p1/head' clock: found 'lab-pc'"):
-            sw.commit()
+            build_stream(StreamKind.POSE, N, 3, stream_id="p1/head", clock="lab-pc").add_to(sw)
     assert_untouched(root, before)
 
 
@@ -224,12 +224,11 @@ def test_other_session_level_rules(root: Path) -> None:
             build_stream(StreamKind.POSE, N, 4, stream_id="p1/head").add_to(sw)
         with pytest.raises(InvalidDataError, match="unit xyzw quaternion"):
             sw.add_static_transform("a", "b", (0, 0, 0), (0, 0, 0, 2))
-        with pytest.raises(InvalidDataError, match="3 translation values"):
+        with pytest.raises(InvalidDataError, match="3 finite translation values"):
             sw.add_static_transform("a", "b", (0, 0), (0, 0, 0, 1))
-        sw.add_video("p1/world", np.arange(3) + 10**18, np.arange(3), width_px=8, height_px=8,
-                     images=[b"x"] * 3, gaze_stream="p1/head", device="cam", clock="reference")
         with pytest.raises(InvalidDataError, match="gaze_stream: found 'p1/head'"):
-            sw.commit()
+            sw.add_video("p1/world", np.arange(3) + 10**18, np.arange(3), width_px=8, height_px=8,
+                         images=[b"x"] * 3, gaze_stream="p1/head", device="cam", clock="reference")
     assert_untouched(root, before)
 
 
@@ -316,7 +315,7 @@ def test_failure_while_saving_manifest_restores_everything(
     def boom(*args: Any, **kwargs: Any) -> None:
         raise OSError("disk full while saving the manifest")
 
-    monkeypatch.setattr(writer_module, "save_manifest", boom)
+    monkeypatch.setattr(commit_module, "save_manifest", boom)
     sid = "base" if overwrite else "new"
     with DatasetWriter(root) as w:
         sw = w.session(sid, participants=["p1"], overwrite=overwrite)
@@ -335,7 +334,7 @@ def test_failure_while_saving_manifest_restores_everything(
 def test_failure_while_writing_tables_leaves_nothing(root: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     before = snapshot(root)
     calls: list[str] = []
-    real = writer_module.write_table
+    real = session_files_module.write_table
 
     def fail_second(table: Any, spec: Any, path: Path) -> None:
         calls.append(spec.kind.value)
@@ -343,7 +342,7 @@ def test_failure_while_writing_tables_leaves_nothing(root: Path, monkeypatch: py
             raise RuntimeError("injected failure in write_table")
         real(table, spec, path)
 
-    monkeypatch.setattr(writer_module, "write_table", fail_second)
+    monkeypatch.setattr(session_files_module, "write_table", fail_second)
     with DatasetWriter(root) as w:
         sw = w.session("base", participants=["p1"], overwrite=True)
         for s in base_streams(seed=40):
@@ -433,7 +432,7 @@ def test_new_dataset_needs_study_and_keeps_it(tmp_path: Path) -> None:
     m = read_manifest(empty)
     assert (m["format"], m["format_version"], m["study"]) == ("gazelog", "1.0", STUDY)
     assert m["created_by"] == f"gazelog {gazelog.__version__}"
-    with pytest.raises(UsageError, match="cannot be changed"):
+    with pytest.raises(UsageError, match="cannot change it"):
         DatasetWriter(empty, study={"id": "other", "name": "x"})
     DatasetWriter(empty, study=dict(STUDY))  # the same study is fine
 
