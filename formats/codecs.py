@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
 from gazelog.formats.cdr import CdrReader, CdrWriter, FixedLayout
 from gazelog.formats.kinds import ColumnType, KindSpec, StreamKind
 

@@ -66,8 +66,15 @@ def _file_keys(files: Iterable[Mapping[str, Any]]) -> list[list[str]]:
     return sorted([f["path"], f["sha256"]] for f in files)
 
 
-def commit_units(root: Path, stage: Path, units: Sequence[str], session_id: str,
-                 new_files: Iterable[Mapping[str, Any]], update: Callable[[Manifest | None], Manifest]) -> Manifest:
+def commit_units(
+    root: Path,
+    stage: Path,
+    *,
+    units: Sequence[str],
+    session_id: str,
+    new_files: Iterable[Mapping[str, Any]],
+    update: Callable[[Manifest | None], Manifest],
+) -> Manifest:
     """Move ``units`` from ``stage`` into ``root`` and save ``update(current manifest)``.
 
     Call with the dataset lock held. ``new_files`` are the file entries (path and sha256) the

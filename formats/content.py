@@ -14,6 +14,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
+
 from gazelog.formats.kinds import ColumnType, KindSpec
 
 _CANONICAL_NAN = np.array([0x7FF8000000000000], dtype="<u8").view("<f8")[0]

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from gazelog.formats.kinds import ColumnType, KindSpec, StreamKind, kind_spec
 
 from gazelog.cues import CUE_VALUES
 from gazelog.errors import InvalidDataError
+from gazelog.formats.kinds import ColumnType, KindSpec, StreamKind, kind_spec
 from gazelog.frames import check_unit_quaternions
 from gazelog.timebase import NS_PER_S, check_times
 
@@ -73,7 +73,9 @@ def _float_column(where: str, value: Any, n: int, *, allow_nan: bool) -> npt.NDA
     bad = np.isinf(out) if allow_nan else ~np.isfinite(out)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise InvalidDataError(f"{where}[{i}]", found=out[i], expected="a finite number" + (" or NaN" if allow_nan else ""))
+        raise InvalidDataError(
+            f"{where}[{i}]", found=out[i], expected="a finite number" + (" or NaN" if allow_nan else "")
+        )
     return out
 
 
@@ -106,7 +108,9 @@ def _list_column(where: str, value: Any, n: int, width: int) -> list[tuple[float
         if np.isinf(arr).any():
             raise InvalidDataError(f"{where}[{i}]", found=arr.tolist(), expected="finite numbers or NaN")
         if arr.size not in (0, width):
-            raise InvalidDataError(f"{where}[{i}]", found=f"{arr.size} values", expected=f"{width} (one per joint) or 0")
+            raise InvalidDataError(
+                f"{where}[{i}]", found=f"{arr.size} values", expected=f"{width} (one per joint) or 0"
+            )
         out.append(tuple(float(x) for x in arr))
     return out
 
@@ -142,20 +146,27 @@ def prepare_stream(
     t = check_times(t_ns, f"{where} t_ns", strict=spec.sampled)
     n = len(t)
     if n and t[-1] > MAX_TIME_NS:
-        raise InvalidDataError(f"{where} t_ns[{n - 1}]", found=int(t[-1]), expected=f"a time at or before {MAX_TIME_NS} ns (2038-01-19T03:14:07.999999999Z)")
+        raise InvalidDataError(
+            f"{where} t_ns[{n - 1}]",
+            found=int(t[-1]),
+            expected=f"a time at or before {MAX_TIME_NS} ns (2038-01-19T03:14:07.999999999Z)",
+        )
     check_metadata(f"{where} metadata", metadata or {})
     if t_device_ns is None:
         t_dev = t.copy()
     else:
         t_dev = np.asarray(t_device_ns)
         if t_dev.dtype.kind not in "iu" or t_dev.shape != (n,):
-            raise InvalidDataError(f"{where} t_device_ns", found=f"dtype {t_dev.dtype}, shape {t_dev.shape}", expected=f"{n} int64 ns")
+            raise InvalidDataError(
+                f"{where} t_device_ns", found=f"dtype {t_dev.dtype}, shape {t_dev.shape}", expected=f"{n} int64 ns"
+            )
         t_dev = t_dev.astype(np.int64)
     missing = [c for c in spec.column_names if c not in columns]
     extra = [c for c in columns if c not in spec.column_names]
     if missing or extra:
         raise InvalidDataError(
-            f"{where} columns", found=f"missing {missing}, unexpected {extra}",
+            f"{where} columns",
+            found=f"missing {missing}, unexpected {extra}",
             expected=f"exactly {list(spec.column_names)} for kind {spec.kind.value!r}",
         )
     if spec.kind is StreamKind.JOINT_STATE and not joints:
@@ -174,10 +185,22 @@ def prepare_stream(
             cols[col.name] = _list_column(cw, v, n, len(joints))
     _check_kind_rules(spec, where, cols)
     data = StreamData(
-        spec=spec, id=stream_id, t_ns=t, t_device_ns=t_dev, columns=cols, device=device, clock=clock,
-        frame_id=frame_id, participant=participant, rate_hz=rate_hz,
-        child_frame_id=child_frame_id if child_frame_id is not None else (stream_id if spec.kind is StreamKind.POSE else None),
-        joints=tuple(joints), derived_from=tuple(derived_from), metadata=dict(metadata or {}),
+        spec=spec,
+        id=stream_id,
+        t_ns=t,
+        t_device_ns=t_dev,
+        columns=cols,
+        device=device,
+        clock=clock,
+        frame_id=frame_id,
+        participant=participant,
+        rate_hz=rate_hz,
+        child_frame_id=child_frame_id
+        if child_frame_id is not None
+        else (stream_id if spec.kind is StreamKind.POSE else None),
+        joints=tuple(joints),
+        derived_from=tuple(derived_from),
+        metadata=dict(metadata or {}),
     )
     check_rate(f"{where} rate_hz", data.rate_hz, data.measured_rate_hz)
     return data
@@ -189,15 +212,20 @@ def check_metadata(where: str, metadata: Mapping[str, Any]) -> None:
         if not isinstance(key, str):
             raise InvalidDataError(where, found=repr(key), expected="string keys")
         if not (value is None or isinstance(value, str | bool | int | float)):
-            raise InvalidDataError(f"{where}[{key!r}]", found=type(value).__name__, expected="a string, number, boolean or null")
+            raise InvalidDataError(
+                f"{where}[{key!r}]", found=type(value).__name__, expected="a string, number, boolean or null"
+            )
         if isinstance(value, float) and not np.isfinite(value):
             raise InvalidDataError(f"{where}[{key!r}]", found=value, expected="a finite number (JSON has no NaN)")
 
 
 def check_rate(where: str, rate_hz: float | None, measured_hz: float | None) -> None:
     if rate_hz and measured_hz and abs(measured_hz - rate_hz) > RATE_TOLERANCE * rate_hz:
-        raise InvalidDataError(where, found=f"a measured rate of {measured_hz:.3f} Hz",
-                               expected=f"within {RATE_TOLERANCE:.0%} of the nominal {rate_hz:g} Hz")
+        raise InvalidDataError(
+            where,
+            found=f"a measured rate of {measured_hz:.3f} Hz",
+            expected=f"within {RATE_TOLERANCE:.0%} of the nominal {rate_hz:g} Hz",
+        )
 
 
 def _first_bad(where: str, mask: npt.NDArray[np.bool_], values: Any, expected: str) -> None:
@@ -210,7 +238,9 @@ def _check_kind_rules(spec: KindSpec, where: str, cols: dict[str, Any]) -> None:
     kind = spec.kind
     if "confidence" in cols:
         c = cols["confidence"]
-        _first_bad(f"{where} column 'confidence'", ~np.isnan(c) & ((c < 0) | (c > 1)), c, "a confidence in [0, 1] or NaN")
+        _first_bad(
+            f"{where} column 'confidence'", ~np.isnan(c) & ((c < 0) | (c > 1)), c, "a confidence in [0, 1] or NaN"
+        )
     if "duration_ns" in cols:
         d = cols["duration_ns"]
         _first_bad(f"{where} column 'duration_ns'", d < 0, d, "a duration >= 0")
@@ -231,7 +261,9 @@ def _check_kind_rules(spec: KindSpec, where: str, cols: dict[str, Any]) -> None:
         fi = cols["frame_index"]
         _first_bad(f"{where} column 'frame_index'", fi < 0, fi, "a frame index >= 0")
         if fi.size > 1:
-            _first_bad(f"{where} column 'frame_index'", np.r_[False, np.diff(fi) <= 0], fi, "strictly increasing frame indices")
+            _first_bad(
+                f"{where} column 'frame_index'", np.r_[False, np.diff(fi) <= 0], fi, "strictly increasing frame indices"
+            )
         for name in ("width_px", "height_px"):
             _first_bad(f"{where} column {name!r}", cols[name] <= 0, cols[name], "a positive size")
     elif kind is StreamKind.LABEL:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import pyarrow as pa
+
 from gazelog.formats import records
 
 #: Unit of a column, by the suffix of its name. Columns without a listed suffix are unitless
@@ -155,28 +156,67 @@ def _type_key(hint: object) -> str:
 KINDS: dict[StreamKind, KindSpec] = {
     spec.kind: spec
     for spec in (
-        KindSpec(StreamKind.POSE, records.PoseRecord, "geometry_msgs/msg/PoseStamped", True,
-                 "rigid-body pose (position in metres, xyzw quaternion)"),
-        KindSpec(StreamKind.GAZE, records.GazeRecord, "gazelog_msgs/msg/Gaze", True,
-                 "head-mounted eye-tracker gaze in the scene camera"),
-        KindSpec(StreamKind.GAZE_RAY, records.GazeRayRecord, "gazelog_msgs/msg/GazeRay", True,
-                 "gaze ray (origin, unit direction) in a 3-D frame"),
-        KindSpec(StreamKind.PUPIL, records.PupilRecord, "gazelog_msgs/msg/Pupil", True,
-                 "pupil datum of one eye camera"),
-        KindSpec(StreamKind.VIDEO_FRAME, records.VideoFrameRecord, "gazelog_msgs/msg/VideoFrame", True,
-                 "frame index of a video (images in the session's video MCAP)"),
-        KindSpec(StreamKind.EVENT, records.EventRecord, "gazelog_msgs/msg/Event", False,
-                 "point or interval event (annotation, notification)"),
-        KindSpec(StreamKind.TRIAL, records.TrialRecord, "gazelog_msgs/msg/Trial", False,
-                 "trial segment with action and condition"),
-        KindSpec(StreamKind.LABEL, records.LabelRecord, "gazelog_msgs/msg/GazeCueLabel", False,
-                 "gaze-cue label of a world-video frame"),
-        KindSpec(StreamKind.BLINK, records.BlinkRecord, "gazelog_msgs/msg/Blink", False,
-                 "blink interval"),
-        KindSpec(StreamKind.FIXATION, records.FixationRecord, "gazelog_msgs/msg/Fixation", False,
-                 "fixation interval"),
-        KindSpec(StreamKind.JOINT_STATE, records.JointStateRecord, "sensor_msgs/msg/JointState", True,
-                 "robot joint positions, velocities and efforts"),
+        KindSpec(
+            StreamKind.POSE,
+            records.PoseRecord,
+            "geometry_msgs/msg/PoseStamped",
+            True,
+            "rigid-body pose (position in metres, xyzw quaternion)",
+        ),
+        KindSpec(
+            StreamKind.GAZE,
+            records.GazeRecord,
+            "gazelog_msgs/msg/Gaze",
+            True,
+            "head-mounted eye-tracker gaze in the scene camera",
+        ),
+        KindSpec(
+            StreamKind.GAZE_RAY,
+            records.GazeRayRecord,
+            "gazelog_msgs/msg/GazeRay",
+            True,
+            "gaze ray (origin, unit direction) in a 3-D frame",
+        ),
+        KindSpec(
+            StreamKind.PUPIL, records.PupilRecord, "gazelog_msgs/msg/Pupil", True, "pupil datum of one eye camera"
+        ),
+        KindSpec(
+            StreamKind.VIDEO_FRAME,
+            records.VideoFrameRecord,
+            "gazelog_msgs/msg/VideoFrame",
+            True,
+            "frame index of a video (images in the session's video MCAP)",
+        ),
+        KindSpec(
+            StreamKind.EVENT,
+            records.EventRecord,
+            "gazelog_msgs/msg/Event",
+            False,
+            "point or interval event (annotation, notification)",
+        ),
+        KindSpec(
+            StreamKind.TRIAL,
+            records.TrialRecord,
+            "gazelog_msgs/msg/Trial",
+            False,
+            "trial segment with action and condition",
+        ),
+        KindSpec(
+            StreamKind.LABEL,
+            records.LabelRecord,
+            "gazelog_msgs/msg/GazeCueLabel",
+            False,
+            "gaze-cue label of a world-video frame",
+        ),
+        KindSpec(StreamKind.BLINK, records.BlinkRecord, "gazelog_msgs/msg/Blink", False, "blink interval"),
+        KindSpec(StreamKind.FIXATION, records.FixationRecord, "gazelog_msgs/msg/Fixation", False, "fixation interval"),
+        KindSpec(
+            StreamKind.JOINT_STATE,
+            records.JointStateRecord,
+            "sensor_msgs/msg/JointState",
+            True,
+            "robot joint positions, velocities and efforts",
+        ),
     )
 }
 

@@ -47,12 +47,22 @@ class StreamInfo:
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {
-            "id": self.id, "kind": self.kind, "topic": self.topic, "device": self.device,
-            "participant": self.participant, "rate_hz": self.rate_hz,
-            "measured_rate_hz": self.measured_rate_hz, "units": dict(self.units),
-            "frame_id": self.frame_id, "child_frame_id": self.child_frame_id, "clock": self.clock,
-            "sample_count": self.sample_count, "start_ns": self.start_ns, "stop_ns": self.stop_ns,
-            "content_sha256": self.content_sha256, "video": self.video,
+            "id": self.id,
+            "kind": self.kind,
+            "topic": self.topic,
+            "device": self.device,
+            "participant": self.participant,
+            "rate_hz": self.rate_hz,
+            "measured_rate_hz": self.measured_rate_hz,
+            "units": dict(self.units),
+            "frame_id": self.frame_id,
+            "child_frame_id": self.child_frame_id,
+            "clock": self.clock,
+            "sample_count": self.sample_count,
+            "start_ns": self.start_ns,
+            "stop_ns": self.stop_ns,
+            "content_sha256": self.content_sha256,
+            "video": self.video,
             "metadata": dict(self.metadata),
         }
         if self.joints:
@@ -64,13 +74,25 @@ class StreamInfo:
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> StreamInfo:
         return cls(
-            id=d["id"], kind=d["kind"], topic=d["topic"], device=d["device"], frame_id=d["frame_id"],
-            clock=d["clock"], units=dict(d["units"]), sample_count=d["sample_count"],
-            start_ns=d["start_ns"], stop_ns=d["stop_ns"], content_sha256=d["content_sha256"],
-            participant=d.get("participant"), rate_hz=d.get("rate_hz"),
-            measured_rate_hz=d.get("measured_rate_hz"), child_frame_id=d.get("child_frame_id"),
-            video=d.get("video"), joints=tuple(d.get("joints", ())),
-            derived_from=tuple(d.get("derived_from", ())), metadata=dict(d.get("metadata", {})),
+            id=d["id"],
+            kind=d["kind"],
+            topic=d["topic"],
+            device=d["device"],
+            frame_id=d["frame_id"],
+            clock=d["clock"],
+            units=dict(d["units"]),
+            sample_count=d["sample_count"],
+            start_ns=d["start_ns"],
+            stop_ns=d["stop_ns"],
+            content_sha256=d["content_sha256"],
+            participant=d.get("participant"),
+            rate_hz=d.get("rate_hz"),
+            measured_rate_hz=d.get("measured_rate_hz"),
+            child_frame_id=d.get("child_frame_id"),
+            video=d.get("video"),
+            joints=tuple(d.get("joints", ())),
+            derived_from=tuple(d.get("derived_from", ())),
+            metadata=dict(d.get("metadata", {})),
         )
 
 
@@ -111,19 +133,31 @@ class SessionInfo:
 
     def to_json(self) -> dict[str, Any]:
         return {
-            "id": self.id, "participants": list(self.participants), "start_ns": self.start_ns,
-            "stop_ns": self.stop_ns, "mcap": self.mcap, "metadata": dict(self.metadata),
-            "streams": [s.to_json() for s in self.streams], "clocks": [c.to_json() for c in self.clocks],
-            "provenance": self.provenance, "files": [dict(f) for f in self.files],
+            "id": self.id,
+            "participants": list(self.participants),
+            "start_ns": self.start_ns,
+            "stop_ns": self.stop_ns,
+            "mcap": self.mcap,
+            "metadata": dict(self.metadata),
+            "streams": [s.to_json() for s in self.streams],
+            "clocks": [c.to_json() for c in self.clocks],
+            "provenance": self.provenance,
+            "files": [dict(f) for f in self.files],
         }
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> SessionInfo:
         return cls(
-            id=d["id"], participants=tuple(d["participants"]), start_ns=d["start_ns"], stop_ns=d["stop_ns"],
-            mcap=d["mcap"], streams=tuple(StreamInfo.from_json(s) for s in d["streams"]),
-            clocks=tuple(ClockModel.from_json(c) for c in d["clocks"]), provenance=d["provenance"],
-            files=tuple(d["files"]), metadata=dict(d.get("metadata", {})),
+            id=d["id"],
+            participants=tuple(d["participants"]),
+            start_ns=d["start_ns"],
+            stop_ns=d["stop_ns"],
+            mcap=d["mcap"],
+            streams=tuple(StreamInfo.from_json(s) for s in d["streams"]),
+            clocks=tuple(ClockModel.from_json(c) for c in d["clocks"]),
+            provenance=d["provenance"],
+            files=tuple(d["files"]),
+            metadata=dict(d.get("metadata", {})),
         )
 
 
@@ -137,17 +171,22 @@ class Manifest:
 
     def to_json(self) -> dict[str, Any]:
         return {
-            "format": FORMAT_NAME, "format_version": self.format_version, "created_by": self.created_by,
-            "study": self.study, "participants": list(self.participants),
+            "format": FORMAT_NAME,
+            "format_version": self.format_version,
+            "created_by": self.created_by,
+            "study": self.study,
+            "participants": list(self.participants),
             "sessions": [s.to_json() for s in sorted(self.sessions, key=lambda s: s.id)],
         }
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> Manifest:
         return cls(
-            study=d["study"], participants=tuple(d["participants"]),
+            study=d["study"],
+            participants=tuple(d["participants"]),
             sessions=tuple(SessionInfo.from_json(s) for s in d["sessions"]),
-            format_version=d["format_version"], created_by=d["created_by"],
+            format_version=d["format_version"],
+            created_by=d["created_by"],
         )
 
 
@@ -214,8 +253,13 @@ def consistency_problems(data: dict[str, Any]) -> list[tuple[str, Any, str]]:
                 if seg["sync_start_ns"] >= seg["sync_stop_ns"]:
                     out.append((f"{at}/clocks/{k}/segments/{m}", seg["sync_stop_ns"], "sync_stop_ns > sync_start_ns"))
                 if m and seg["sync_start_ns"] < segs[m - 1]["sync_stop_ns"]:
-                    out.append((f"{at}/clocks/{k}/segments/{m}", seg["sync_start_ns"],
-                                "segments sorted by time and not overlapping"))
+                    out.append(
+                        (
+                            f"{at}/clocks/{k}/segments/{m}",
+                            seg["sync_start_ns"],
+                            "segments sorted by time and not overlapping",
+                        )
+                    )
         listed = {f["path"]: f for f in s["files"]}
         if listed.get(s["mcap"], {}).get("role") != "mcap":
             out.append((f"{at}/mcap", s["mcap"], "a file listed in the session's files with role 'mcap'"))
@@ -262,7 +306,7 @@ def load_manifest(root: Path) -> Manifest:
         raise NotADatasetError(f"{MANIFEST_NAME} is not valid JSON ({exc})", path=path) from None
     if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
         found = data.get("format") if isinstance(data, dict) else type(data).__name__
-        raise NotADatasetError(f"expected \"format\": \"{FORMAT_NAME}\", found {found!r}", path=path)
+        raise NotADatasetError(f'expected "format": "{FORMAT_NAME}", found {found!r}', path=path)
     version = str(data.get("format_version", ""))
     major = version.split(".", 1)[0]
     if not major.isdigit():

@@ -7,14 +7,14 @@ from dataclasses import dataclass
 from typing import Any, BinaryIO
 
 import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from gazelog.errors import InvalidDataError
 from gazelog.formats.cdr import CdrWriter
 from gazelog.formats.codecs import Payloads, StreamCodec, encode_tf
 from gazelog.formats.inputs import StreamData
 from gazelog.formats.kinds import StreamKind
 from gazelog.formats.typestore import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_text, typestore
-from mcap.writer import CompressionType, Writer
-
-from gazelog.errors import InvalidDataError
 
 #: Uncompressed bytes per chunk of the numeric MCAP: small chunks keep window reads cheap,
 #: since a reader parses every record of each chunk it touches.
@@ -68,7 +68,9 @@ class _Channels:
                 name=msg_type, encoding=SCHEMA_ENCODING, data=schema_text(msg_type)
             )
         cid: int = self.writer.register_channel(
-            topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=self.schemas[msg_type],
+            topic=topic,
+            message_encoding=MESSAGE_ENCODING,
+            schema_id=self.schemas[msg_type],
             metadata=dict(metadata),
         )
         return cid
@@ -101,7 +103,9 @@ def write_session_mcap(
         batches.append((cid, s.t_ns, codec.encode(s.t_ns, s.t_device_ns, s.columns)))
     poses = [s for s in streams if s.spec.kind is StreamKind.POSE]
     if poses:
-        tf = ch.channel(TF_TOPIC, "tf2_msgs/msg/TFMessage", {"offered_qos_profiles": QOS_VOLATILE, "gazelog.derived": "pose"})
+        tf = ch.channel(
+            TF_TOPIC, "tf2_msgs/msg/TFMessage", {"offered_qos_profiles": QOS_VOLATILE, "gazelog.derived": "pose"}
+        )
         for s in poses:
             batches.append((tf, s.t_ns, encode_tf(s.frame_id, s.child_frame_id or s.id, s.t_ns, s.columns)))
     if static_transforms:
@@ -159,15 +163,21 @@ def camera_info_cdr(intr: CameraIntrinsics, t_ns: int, frame_id: str) -> bytes:
     t = ts.types
     k = np.asarray(intr.camera_matrix, dtype=np.float64).reshape(9)
     # Projection of the unrectified camera: P = [K | 0].
-    p = np.zeros((3, 4))
-    p[:, :3] = k.reshape(3, 3)
-    p = p.reshape(12)
+    p = np.hstack([k.reshape(3, 3), np.zeros((3, 1))]).reshape(12)
     sec, nanosec = divmod(t_ns, 1_000_000_000)
     msg = t["sensor_msgs/msg/CameraInfo"](
-        header=t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame_id),
-        height=intr.height_px, width=intr.width_px, distortion_model=intr.distortion_model,
-        d=np.asarray(intr.distortion, dtype=np.float64), k=k, r=np.eye(3).reshape(9), p=p,
-        binning_x=0, binning_y=0,
+        header=t["std_msgs/msg/Header"](
+            stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id=frame_id
+        ),
+        height=intr.height_px,
+        width=intr.width_px,
+        distortion_model=intr.distortion_model,
+        d=np.asarray(intr.distortion, dtype=np.float64),
+        k=k,
+        r=np.eye(3).reshape(9),
+        p=p,
+        binning_x=0,
+        binning_y=0,
         roi=t["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
     )
     return bytes(ts.serialize_cdr(msg, "sensor_msgs/msg/CameraInfo"))
@@ -228,7 +238,9 @@ def write_video_mcap(
     frame_id = frames.frame_id
     t_list = frames.t_ns.tolist()
     if intrinsics is not None and t_list:
-        info = ch.channel(camera_info_topic(frames.topic), "sensor_msgs/msg/CameraInfo", {"offered_qos_profiles": QOS_LATCHED})
+        info = ch.channel(
+            camera_info_topic(frames.topic), "sensor_msgs/msg/CameraInfo", {"offered_qos_profiles": QOS_LATCHED}
+        )
         w.add_message(info, t_list[0], camera_info_cdr(intrinsics, t_list[0], frame_id), t_list[0], 0)
     ov = ch.channel(overlay_topic(frames.topic), "foxglove_msgs/msg/ImageAnnotations", meta) if gaze_pixels else None
     sizes: list[int] = []
@@ -236,12 +248,16 @@ def write_video_mcap(
     for i, t in enumerate(t_list):
         data = next(it, None)
         if data is None:
-            raise InvalidDataError(f"video {frames.id!r} images", found=f"{i} images", expected=f"{len(t_list)}, one per frame")
+            raise InvalidDataError(
+                f"video {frames.id!r} images", found=f"{i} images", expected=f"{len(t_list)}, one per frame"
+            )
         w.add_message(img, t, compressed_image_cdr(t, frame_id, image_format, data), t, i)
         sizes.append(len(data))
         if ov is not None and gaze_pixels is not None:
             w.add_message(ov, t, gaze_overlay_cdr(t, gaze_pixels[i]), t, i)
     if next(it, None) is not None:
-        raise InvalidDataError(f"video {frames.id!r} images", found="more images than frames", expected=f"{len(t_list)}")
+        raise InvalidDataError(
+            f"video {frames.id!r} images", found="more images than frames", expected=f"{len(t_list)}"
+        )
     w.finish()  # type: ignore[no-untyped-call]
     return sizes

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+
 from gazelog.formats.inputs import StreamData
 from gazelog.formats.kinds import STREAM_COLUMN, TIME_COLUMN, ColumnType, KindSpec
 from gazelog.formats.manifest import FORMAT_VERSION
@@ -26,8 +27,13 @@ def table_dir(kind: str, session_id: str) -> str:
 def schema_metadata(spec: KindSpec, session_id: str, streams: Sequence[StreamData]) -> dict[bytes, bytes]:
     info = {
         s.id: {
-            "frame_id": s.frame_id, "child_frame_id": s.child_frame_id, "device": s.device, "clock": s.clock,
-            "participant": s.participant, "rate_hz": s.rate_hz, "joints": list(s.joints),
+            "frame_id": s.frame_id,
+            "child_frame_id": s.child_frame_id,
+            "device": s.device,
+            "clock": s.clock,
+            "participant": s.participant,
+            "rate_hz": s.rate_hz,
+            "joints": list(s.joints),
         }
         for s in streams
     }
@@ -80,8 +86,14 @@ def write_table(table: pa.Table, spec: KindSpec, path: Path) -> None:
             encoding[c.name] = "DELTA_BINARY_PACKED"
     path.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(
-        table, path, compression="zstd", use_dictionary=dictionary, column_encoding=encoding,
-        row_group_size=ROW_GROUP_ROWS, write_statistics=True, write_page_checksum=True,
+        table,
+        path,
+        compression="zstd",
+        use_dictionary=dictionary,
+        column_encoding=encoding,
+        row_group_size=ROW_GROUP_ROWS,
+        write_statistics=True,
+        write_page_checksum=True,
     )
 
 

@@ -12,14 +12,14 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
+
+from gazelog.errors import CorruptFileError, MissingFileError, NotFoundError, UsageError
 from gazelog.formats.cdr import CdrReader
-from gazelog.formats.commit import check_no_interrupted_commit
 from gazelog.formats.codecs import StreamCodec
+from gazelog.formats.commit import check_no_interrupted_commit
 from gazelog.formats.kinds import SESSION_COLUMN, STREAM_COLUMN, TIME_COLUMN, StreamKind, kind_spec
 from gazelog.formats.manifest import Manifest, SessionInfo, StreamInfo, load_manifest
 from gazelog.formats.mcap_io import image_topic
-
-from gazelog.errors import CorruptFileError, MissingFileError, NotFoundError, UsageError
 
 
 class Message(NamedTuple):
@@ -132,7 +132,9 @@ class DatasetReader:
             base = self.root / "tables" / spec.kind.value
             try:
                 ds = pads.dataset(
-                    [str(p) for p in files], schema=schema, format="parquet",
+                    [str(p) for p in files],
+                    schema=schema,
+                    format="parquet",
                     partitioning=pads.partitioning(pa.schema([(SESSION_COLUMN, pa.string())]), flavor="hive"),
                     partition_base_dir=str(base),
                 )
@@ -156,7 +158,7 @@ class DatasetReader:
             raise MissingFileError("missing: the manifest lists this MCAP file", path=path)
         from mcap.reader import make_reader
 
-        f = open(path, "rb")
+        f = open(path, "rb")  # noqa: SIM115 - the caller's generator closes it
         try:
             reader = make_reader(f)
             reader.get_summary()
@@ -216,8 +218,9 @@ class DatasetReader:
         f, reader = self._open_mcap(path)
         try:
             with f:
-                for _, _, msg in reader.iter_messages(topics=[image_topic(st.topic)], starting_at=start_ns,
-                                                      ending_before=stop_ns):
+                for _, _, msg in reader.iter_messages(
+                    topics=[image_topic(st.topic)], starting_at=start_ns, ending_before=stop_ns
+                ):
                     r = CdrReader(msg.data)
                     r.header()
                     fmt = r.string()

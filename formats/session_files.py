@@ -99,23 +99,40 @@ def write_session_files(stage: Path, c: SessionContent, library: str) -> Session
     (stage / mcap_rel).parent.mkdir(parents=True, exist_ok=True)
     meta: dict[str, Mapping[str, str]] = {
         "gazelog.session": {
-            "session": c.session_id, "participants": ",".join(c.participants), "format_version": FORMAT_VERSION,
-            "study": c.study_id, **{f"metadata.{k}": str(v) for k, v in c.metadata.items()},
+            "session": c.session_id,
+            "participants": ",".join(c.participants),
+            "format_version": FORMAT_VERSION,
+            "study": c.study_id,
+            **{f"metadata.{k}": str(v) for k, v in c.metadata.items()},
         },
         **{f"gazelog.clock.{k.clock_id}": {"model": json.dumps(k.to_json(), sort_keys=True)} for k in c.clocks},
         **c.mcap_metadata,
     }
     with open(stage / mcap_rel, "wb") as f:
-        write_session_mcap(f, library=library, streams=streams, static_transforms=c.static_transforms,
-                           attachments=c.attachments, metadata=meta, start_ns=start)
+        write_session_mcap(
+            f,
+            library=library,
+            streams=streams,
+            static_transforms=c.static_transforms,
+            attachments=c.attachments,
+            metadata=meta,
+            start_ns=start,
+        )
     files.append({"path": mcap_rel, "role": "mcap"})
     video_paths: dict[str, str] = {}
     for v in sorted(c.videos, key=lambda v: v.frames.id):
         rel = video_mcap_path(c.session_id, v.frames.id)
         (stage / rel).parent.mkdir(parents=True, exist_ok=True)
         with open(stage / rel, "wb") as f:
-            write_video_mcap(f, library=library, frames=v.frames, images=v.images, image_format=v.image_format,
-                             intrinsics=v.intrinsics, gaze_pixels=gaze_pixels(v.frames, v.gaze) if v.gaze else None)
+            write_video_mcap(
+                f,
+                library=library,
+                frames=v.frames,
+                images=v.images,
+                image_format=v.image_format,
+                intrinsics=v.intrinsics,
+                gaze_pixels=gaze_pixels(v.frames, v.gaze) if v.gaze else None,
+            )
         files.append({"path": rel, "role": "video_mcap"})
         video_paths[v.frames.id] = rel
     by_kind: dict[StreamKind, list[StreamData]] = {}
@@ -132,26 +149,49 @@ def write_session_files(stage: Path, c: SessionContent, library: str) -> Session
         entry["size_bytes"] = p.stat().st_size
     infos = tuple(_stream_info(s, video_paths.get(s.id), start) for s in streams)
     provenance = {
-        "converter": c.converter, "converter_version": c.converter_version,
+        "converter": c.converter,
+        "converter_version": c.converter_version,
         "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "sources": [dict(s) for s in c.sources],
-        "options": {k: v if isinstance(v, str | int | float | bool) or v is None else str(v) for k, v in c.options.items()},
+        "options": {
+            k: v if isinstance(v, str | int | float | bool) or v is None else str(v) for k, v in c.options.items()
+        },
     }
     return SessionInfo(
-        id=c.session_id, participants=c.participants, start_ns=start, stop_ns=stop, mcap=mcap_rel, streams=infos,
-        clocks=tuple(sorted(c.clocks, key=lambda k: k.clock_id)), provenance=provenance, files=tuple(files),
+        id=c.session_id,
+        participants=c.participants,
+        start_ns=start,
+        stop_ns=stop,
+        mcap=mcap_rel,
+        streams=infos,
+        clocks=tuple(sorted(c.clocks, key=lambda k: k.clock_id)),
+        provenance=provenance,
+        files=tuple(files),
         metadata=dict(c.metadata),
     )
 
 
 def _stream_info(s: StreamData, video: str | None, start: int) -> StreamInfo:
     return StreamInfo(
-        id=s.id, kind=s.spec.kind.value, topic=s.topic, device=s.device, frame_id=s.frame_id, clock=s.clock,
-        units={col.name: col.unit for col in s.spec.columns if col.unit}, sample_count=s.count,
-        start_ns=int(s.t_ns[0]) if s.count else start, stop_ns=int(s.t_ns[-1]) + 1 if s.count else start,
-        content_sha256=content_digest(s.spec, s.t_ns, s.columns), participant=s.participant, rate_hz=s.rate_hz,
-        measured_rate_hz=s.measured_rate_hz, child_frame_id=s.child_frame_id, video=video, joints=s.joints,
-        derived_from=s.derived_from, metadata=s.metadata,
+        id=s.id,
+        kind=s.spec.kind.value,
+        topic=s.topic,
+        device=s.device,
+        frame_id=s.frame_id,
+        clock=s.clock,
+        units={col.name: col.unit for col in s.spec.columns if col.unit},
+        sample_count=s.count,
+        start_ns=int(s.t_ns[0]) if s.count else start,
+        stop_ns=int(s.t_ns[-1]) + 1 if s.count else start,
+        content_sha256=content_digest(s.spec, s.t_ns, s.columns),
+        participant=s.participant,
+        rate_hz=s.rate_hz,
+        measured_rate_hz=s.measured_rate_hz,
+        child_frame_id=s.child_frame_id,
+        video=video,
+        joints=s.joints,
+        derived_from=s.derived_from,
+        metadata=s.metadata,
     )
 
 

@@ -12,6 +12,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
+
+from gazelog.errors import GazelogError
 from gazelog.formats.codecs import StreamCodec
 from gazelog.formats.commit import STAGING, pending_journals
 from gazelog.formats.content import content_digest, file_sha256
@@ -20,8 +22,6 @@ from gazelog.formats.kinds import STREAM_COLUMN, kind_spec
 from gazelog.formats.manifest import MANIFEST_NAME, Manifest, SessionInfo, StreamInfo, load_manifest
 from gazelog.formats.mcap_io import image_topic
 from gazelog.formats.parquet_io import table_columns
-
-from gazelog.errors import GazelogError
 
 #: Clock fits whose ``confidence`` is below this get a warning.
 SYNC_CONFIDENCE_WARNING = 0.5
@@ -60,9 +60,14 @@ class ValidationReport:
         self.problems.append(Problem("warning", file, where, message))
 
     def to_json(self) -> dict[str, Any]:
-        return {"dataset": self.dataset, "valid": self.ok, "errors": len(self.errors),
-                "warnings": len(self.warnings), "checked": dict(self.checked),
-                "problems": [asdict(p) for p in self.problems]}
+        return {
+            "dataset": self.dataset,
+            "valid": self.ok,
+            "errors": len(self.errors),
+            "warnings": len(self.warnings),
+            "checked": dict(self.checked),
+            "problems": [asdict(p) for p in self.problems],
+        }
 
 
 def validate_dataset(path: str | Path) -> ValidationReport:
@@ -92,15 +97,21 @@ def _check_session(root: Path, manifest: Manifest, s: SessionInfo, report: Valid
         digest = file_sha256(p)
         report.checked["files"] += 1
         if size != f["size_bytes"] or digest != f["sha256"]:
-            report.error(f["path"], f"session {s.id}",
-                         f"checksum mismatch: manifest sha256 {f['sha256'][:16]}… ({f['size_bytes']} B), "
-                         f"file {digest[:16]}… ({size} B)")
+            report.error(
+                f["path"],
+                f"session {s.id}",
+                f"checksum mismatch: manifest sha256 {f['sha256'][:16]}… ({f['size_bytes']} B), "
+                f"file {digest[:16]}… ({size} B)",
+            )
         intact.add(f["path"])
     for c in s.clocks:
         conf = c.quality.get("confidence")
         if conf is not None and conf < SYNC_CONFIDENCE_WARNING:
-            report.warn(MANIFEST_NAME, f"session {s.id} clock {c.clock_id}",
-                        f"low synchronisation confidence {conf:.2f} (below {SYNC_CONFIDENCE_WARNING})")
+            report.warn(
+                MANIFEST_NAME,
+                f"session {s.id} clock {c.clock_id}",
+                f"low synchronisation confidence {conf:.2f} (below {SYNC_CONFIDENCE_WARNING})",
+            )
     for st in s.streams:
         _check_stream_rules(s, st, report)
     if s.mcap in intact:
@@ -117,16 +128,19 @@ def _check_stream_rules(s: SessionInfo, st: StreamInfo, report: ValidationReport
     if st.topic != "/" + st.id:
         report.error(MANIFEST_NAME, where, f"topic {st.topic!r}, expected {'/' + st.id!r}")
     if st.rate_hz and st.measured_rate_hz and abs(st.measured_rate_hz - st.rate_hz) > RATE_TOLERANCE * st.rate_hz:
-        report.error(MANIFEST_NAME, where,
-                     f"measured rate {st.measured_rate_hz:.3f} Hz is more than {RATE_TOLERANCE:.0%} "
-                     f"off the nominal {st.rate_hz:g} Hz")
+        report.error(
+            MANIFEST_NAME,
+            where,
+            f"measured rate {st.measured_rate_hz:.3f} Hz is more than {RATE_TOLERANCE:.0%} "
+            f"off the nominal {st.rate_hz:g} Hz",
+        )
 
 
 def _expected(st: StreamInfo) -> str:
     return f"{st.sample_count} samples in [{st.start_ns}, {st.stop_ns})"
 
 
-def _compare(report: ValidationReport, file: str, st: StreamInfo, t: Any, digest: str, what: str) -> None:
+def _compare(report: ValidationReport, file: str, st: StreamInfo, t: Any, digest: str, *, what: str) -> None:
     where = f"stream {st.id}"
     n = len(t)
     if n != st.sample_count:
@@ -139,9 +153,13 @@ def _compare(report: ValidationReport, file: str, st: StreamInfo, t: Any, digest
         strict = kind_spec(st.kind).sampled
         bad = np.flatnonzero(step <= 0 if strict else step < 0)
         if bad.size:
-            report.error(file, where, f"{what} times not {'strictly increasing' if strict else 'sorted'} at sample {bad[0] + 1}")
+            report.error(
+                file, where, f"{what} times not {'strictly increasing' if strict else 'sorted'} at sample {bad[0] + 1}"
+            )
     if digest != st.content_sha256:
-        report.error(file, where, f"{what} content digest {digest[:16]}… differs from the manifest's {st.content_sha256[:16]}…")
+        report.error(
+            file, where, f"{what} content digest {digest[:16]}… differs from the manifest's {st.content_sha256[:16]}…"
+        )
 
 
 def _check_mcap(root: Path, s: SessionInfo, report: ValidationReport) -> None:
@@ -171,7 +189,9 @@ def _check_mcap(root: Path, s: SessionInfo, report: ValidationReport) -> None:
                     expected_type = kind_spec(by_topic[channel.topic].kind).msg_type
                     if schema is None or schema.name != expected_type:
                         found = None if schema is None else schema.name
-                        report.error(s.mcap, f"channel {channel.topic}", f"schema {found!r}, expected {expected_type!r}")
+                        report.error(
+                            s.mcap, f"channel {channel.topic}", f"schema {found!r}, expected {expected_type!r}"
+                        )
                 if msg.publish_time != msg.log_time and channel.topic not in late_publish:
                     late_publish.add(channel.topic)
                     report.error(s.mcap, f"channel {channel.topic}", "publish time differs from log time")
@@ -193,9 +213,12 @@ def _check_mcap(root: Path, s: SessionInfo, report: ValidationReport) -> None:
             report.error(s.mcap, f"stream {st.id}", "header stamps differ from log times")
         bad = codec.frame_mismatch(payloads.get(st.topic, []))
         if bad >= 0:
-            report.error(s.mcap, f"stream {st.id}", f"message {bad}: header frame id (or constant fields) differ "
-                         f"from the stream's frame {st.frame_id!r}")
-        _compare(report, s.mcap, st, cols["t_ns"], content_digest(codec.spec, cols["t_ns"], cols), "MCAP")
+            report.error(
+                s.mcap,
+                f"stream {st.id}",
+                f"message {bad}: header frame id (or constant fields) differ from the stream's frame {st.frame_id!r}",
+            )
+        _compare(report, s.mcap, st, cols["t_ns"], content_digest(codec.spec, cols["t_ns"], cols), what="MCAP")
         report.checked["mcap_streams"] += 1
 
 
@@ -219,7 +242,11 @@ def _check_table(root: Path, s: SessionInfo, f: dict[str, Any], report: Validati
         if key not in meta:
             report.error(f["path"], "schema metadata", f"missing key {key.decode()!r}")
     if meta.get(b"gazelog.kind", spec.kind.value.encode()) != spec.kind.value.encode():
-        report.error(f["path"], "schema metadata", f"gazelog.kind {meta[b'gazelog.kind'].decode()!r}, expected {spec.kind.value!r}")
+        report.error(
+            f["path"],
+            "schema metadata",
+            f"gazelog.kind {meta[b'gazelog.kind'].decode()!r}, expected {spec.kind.value!r}",
+        )
     units = json.loads(meta.get(b"gazelog.units", b"{}"))
     for col in spec.columns:
         if col.unit and units.get(col.name) != col.unit:
@@ -231,7 +258,7 @@ def _check_table(root: Path, s: SessionInfo, f: dict[str, Any], report: Validati
     for st in streams:
         sub = table.filter(pc.equal(table.column(STREAM_COLUMN).cast(pa.string()), st.id))
         cols = table_columns(sub, spec)
-        _compare(report, f["path"], st, cols["t_ns"], content_digest(spec, cols["t_ns"], cols), "Parquet")
+        _compare(report, f["path"], st, cols["t_ns"], content_digest(spec, cols["t_ns"], cols), what="Parquet")
         report.checked["table_streams"] += 1
 
 
@@ -261,8 +288,11 @@ def _check_video(root: Path, s: SessionInfo, f: dict[str, Any], report: Validati
 
 def _check_strays(root: Path, manifest: Manifest, report: ValidationReport) -> None:
     for journal in pending_journals(root):
-        report.error(journal.relative_to(root).as_posix(), "dataset",
-                     f"a crash interrupted a commit; run 'gazelog recover {root}' to finish or undo it")
+        report.error(
+            journal.relative_to(root).as_posix(),
+            "dataset",
+            f"a crash interrupted a commit; run 'gazelog recover {root}' to finish or undo it",
+        )
     staging = root / STAGING
     if staging.is_dir() and not pending_journals(root) and any(staging.iterdir()):
         report.warn(STAGING, "dataset", "staging folders left by an interrupted write (a writer removes them)")

@@ -90,7 +90,9 @@ class DatasetWriter:
                 )
             if self._study is None or "id" not in self._study or "name" not in self._study:
                 raise UsageError("a new dataset needs study metadata with at least 'id' and 'name'", path=self.root)
-            self._pending = Manifest(study=self._study, participants=(), sessions=(), created_by=f"gazelog {_version()}")
+            self._pending = Manifest(
+                study=self._study, participants=(), sessions=(), created_by=f"gazelog {_version()}"
+            )
         self.participants = [
             {"id": p, "metadata": {}} if isinstance(p, str) else {"metadata": {}, **dict(p)} for p in participants
         ]
@@ -100,7 +102,8 @@ class DatasetWriter:
         if self._study is not None and self._study != manifest.study:
             raise UsageError(
                 f"the dataset's study is {manifest.study.get('id')!r}; a writer cannot change it to "
-                f"{self._study.get('id')!r}", path=self.root,
+                f"{self._study.get('id')!r}",
+                path=self.root,
             )
 
     def __enter__(self) -> DatasetWriter:
@@ -126,8 +129,14 @@ class DatasetWriter:
         if self._closed:
             raise UsageError("the dataset writer is closed", path=self.root)
         return SessionWriter(
-            self, session_id, participants=tuple(participants), overwrite=overwrite, metadata=dict(metadata or {}),
-            converter=converter, converter_version=converter_version or _version(), options=dict(options or {}),
+            self,
+            session_id,
+            participants=tuple(participants),
+            overwrite=overwrite,
+            metadata=dict(metadata or {}),
+            converter=converter,
+            converter_version=converter_version or _version(),
+            options=dict(options or {}),
         )
 
     def manifest(self) -> Manifest:
@@ -170,12 +179,23 @@ class SessionWriter:
     """
 
     def __init__(
-        self, dataset: DatasetWriter, session_id: str, *, participants: tuple[str, ...], overwrite: bool,
-        metadata: dict[str, Any], converter: str, converter_version: str, options: dict[str, Any],
+        self,
+        dataset: DatasetWriter,
+        session_id: str,
+        *,
+        participants: tuple[str, ...],
+        overwrite: bool,
+        metadata: dict[str, Any],
+        converter: str,
+        converter_version: str,
+        options: dict[str, Any],
     ) -> None:
         if not isinstance(session_id, str) or not SESSION_ID.match(session_id):
-            raise InvalidDataError("session id", found=repr(session_id),
-                                   expected="1-128 letters, digits, '_', '.', '-' (starting with a letter or digit)")
+            raise InvalidDataError(
+                "session id",
+                found=repr(session_id),
+                expected="1-128 letters, digits, '_', '.', '-' (starting with a letter or digit)",
+            )
         for p in participants:
             if not isinstance(p, str) or not SESSION_ID.match(p):
                 raise InvalidDataError("participant id", found=repr(p), expected="letters, digits, '_', '.', '-'")
@@ -190,7 +210,9 @@ class SessionWriter:
         self.options = options
         self._streams: dict[str, StreamData] = {}
         self._videos: dict[str, tuple[StreamData, Iterable[bytes], str, CameraIntrinsics | None, str | None]] = {}
-        self._clocks: dict[str, ClockModel] = {REFERENCE_CLOCK: identity_clock(REFERENCE_CLOCK, "the session's reference clock")}
+        self._clocks: dict[str, ClockModel] = {
+            REFERENCE_CLOCK: identity_clock(REFERENCE_CLOCK, "the session's reference clock")
+        }
         self._static: list[StaticTransform] = []
         self._attachments: list[Attachment] = []
         self._mcap_metadata: dict[str, dict[str, str]] = {}
@@ -205,35 +227,53 @@ class SessionWriter:
     # -- collecting -------------------------------------------------------------------
     def add_clock(self, clock: ClockModel) -> None:
         if clock.clock_id == REFERENCE_CLOCK and clock.segments:
-            raise InvalidDataError(f"clock {REFERENCE_CLOCK!r}", found=f"{len(clock.segments)} segments",
-                                   expected="no segments: the reference clock is the identity")
+            raise InvalidDataError(
+                f"clock {REFERENCE_CLOCK!r}",
+                found=f"{len(clock.segments)} segments",
+                expected="no segments: the reference clock is the identity",
+            )
         if any(s.clock == clock.clock_id for s in self._streams.values()):
-            raise InvalidDataError(f"clock {clock.clock_id!r}", found="streams already added on it",
-                                   expected="clocks added before the streams that use them")
+            raise InvalidDataError(
+                f"clock {clock.clock_id!r}",
+                found="streams already added on it",
+                expected="clocks added before the streams that use them",
+            )
         check_metadata(f"clock {clock.clock_id!r} quality", clock.quality)
         self._clocks[clock.clock_id] = clock
 
-    def add_stream(self, kind: StreamKind | str, stream_id: str, t_ns: npt.ArrayLike, columns: Mapping[str, Any],
-                   **info: Any) -> StreamData:
+    def add_stream(
+        self, kind: StreamKind | str, stream_id: str, t_ns: npt.ArrayLike, columns: Mapping[str, Any], **info: Any
+    ) -> StreamData:
         """Add a stream; ``info`` as :func:`gazelog.formats.inputs.prepare_stream` takes it."""
         if stream_id in self._streams:
-            raise InvalidDataError("stream id", found=repr(stream_id), expected="a stream id not yet used in this session")
+            raise InvalidDataError(
+                "stream id", found=repr(stream_id), expected="a stream id not yet used in this session"
+            )
         clock = info.get("clock")
         if clock not in self._clocks:
-            raise InvalidDataError(f"stream {stream_id!r} clock", found=repr(clock),
-                                   expected=f"a clock added with add_clock ({sorted(self._clocks)})")
+            raise InvalidDataError(
+                f"stream {stream_id!r} clock",
+                found=repr(clock),
+                expected=f"a clock added with add_clock ({sorted(self._clocks)})",
+            )
         if info.get("t_device_ns") is None:
             times = np.asarray(t_ns)
             if times.dtype.kind in "iu" and times.ndim == 1:
                 info = {**info, "t_device_ns": self._clocks[clock].to_device(times)}
         data = prepare_stream(kind, stream_id, t_ns, columns, **info)
         if data.participant is not None and data.participant not in self.participants:
-            raise InvalidDataError(f"stream {stream_id!r} participant", found=repr(data.participant),
-                                   expected=f"one of the session's participants {list(self.participants)}")
+            raise InvalidDataError(
+                f"stream {stream_id!r} participant",
+                found=repr(data.participant),
+                expected=f"one of the session's participants {list(self.participants)}",
+            )
         for ref in data.derived_from:
             if ref not in self._streams:
-                raise InvalidDataError(f"stream {stream_id!r} derived_from", found=repr(ref),
-                                       expected="streams added to this session before it")
+                raise InvalidDataError(
+                    f"stream {stream_id!r} derived_from",
+                    found=repr(ref),
+                    expected="streams added to this session before it",
+                )
         self._streams[stream_id] = data
         return data
 
@@ -256,8 +296,11 @@ class SessionWriter:
         if gaze_stream is not None and (
             gaze_stream not in self._streams or self._streams[gaze_stream].spec.kind is not StreamKind.GAZE
         ):
-            raise InvalidDataError(f"video {stream_id!r} gaze_stream", found=repr(gaze_stream),
-                                   expected="a gaze stream added to this session before the video")
+            raise InvalidDataError(
+                f"video {stream_id!r} gaze_stream",
+                found=repr(gaze_stream),
+                expected="a gaze stream added to this session before the video",
+            )
         n = len(np.asarray(frame_index))
         cols = {"frame_index": frame_index, "width_px": np.full(n, width_px), "height_px": np.full(n, height_px)}
         data = self.add_stream(StreamKind.VIDEO_FRAME, stream_id, t_ns, cols, **info)
@@ -265,14 +308,19 @@ class SessionWriter:
             self._videos[stream_id] = (data, images, image_format, intrinsics, gaze_stream)
         return data
 
-    def add_static_transform(self, parent: str, child: str, translation_m: Sequence[float],
-                             rotation_xyzw: Sequence[float]) -> None:
+    def add_static_transform(
+        self, parent: str, child: str, translation_m: Sequence[float], rotation_xyzw: Sequence[float]
+    ) -> None:
         q = np.asarray(rotation_xyzw, dtype=np.float64)
         if q.shape != (4,) or abs(np.linalg.norm(q) - 1.0) > 1e-6:
-            raise InvalidDataError(f"static transform {parent}->{child}", found=q.tolist(), expected="a unit xyzw quaternion")
+            raise InvalidDataError(
+                f"static transform {parent}->{child}", found=q.tolist(), expected="a unit xyzw quaternion"
+            )
         t = tuple(float(v) for v in translation_m)
         if len(t) != 3 or not np.all(np.isfinite(t)):
-            raise InvalidDataError(f"static transform {parent}->{child}", found=t, expected="3 finite translation values")
+            raise InvalidDataError(
+                f"static transform {parent}->{child}", found=t, expected="3 finite translation values"
+            )
         self._static.append(StaticTransform(parent, child, (t[0], t[1], t[2]), (q[0], q[1], q[2], q[3])))
 
     def add_attachment(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
@@ -281,20 +329,27 @@ class SessionWriter:
     def add_metadata(self, name: str, record: Mapping[str, Any]) -> None:
         """An MCAP metadata record (values are stored as text)."""
         if name.startswith(RESERVED_METADATA_PREFIX):
-            raise InvalidDataError("metadata record name", found=repr(name),
-                                   expected=f"a name not starting with {RESERVED_METADATA_PREFIX!r} (gazelog's own records)")
+            raise InvalidDataError(
+                "metadata record name",
+                found=repr(name),
+                expected=f"a name not starting with {RESERVED_METADATA_PREFIX!r} (gazelog's own records)",
+            )
         self._mcap_metadata[name] = {str(k): str(v) for k, v in record.items()}
 
     def add_source(self, path: str | Path, *, role: str = "", name: str | None = None) -> None:
         """Record a source file in the provenance (its sha256 and size); ``name`` is how to list it."""
         p = Path(path)
-        self._sources.append({"path": name or str(p), "sha256": file_sha256(p), "size_bytes": p.stat().st_size, "role": role})
+        self._sources.append(
+            {"path": name or str(p), "sha256": file_sha256(p), "size_bytes": p.stat().st_size, "role": role}
+        )
 
     # -- committing -------------------------------------------------------------------
     def __enter__(self) -> SessionWriter:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if exc_type is None and self.committed is None:
             self.commit()
 
@@ -307,12 +362,20 @@ class SessionWriter:
             for frames, images, fmt, intr, g in self._videos.values()
         ]
         return SessionContent(
-            session_id=self.id, study_id=str(self.dataset.manifest().study.get("id", "")),
-            participants=self.participants, streams=list(self._streams.values()), videos=videos,
+            session_id=self.id,
+            study_id=str(self.dataset.manifest().study.get("id", "")),
+            participants=self.participants,
+            streams=list(self._streams.values()),
+            videos=videos,
             clocks=[c for c in self._clocks.values() if c.clock_id in used or c.clock_id != REFERENCE_CLOCK],
-            static_transforms=self._static, attachments=self._attachments, mcap_metadata=self._mcap_metadata,
-            sources=self._sources, metadata=self.metadata, converter=self.converter,
-            converter_version=self.converter_version, options=self.options,
+            static_transforms=self._static,
+            attachments=self._attachments,
+            mcap_metadata=self._mcap_metadata,
+            sources=self._sources,
+            metadata=self.metadata,
+            converter=self.converter,
+            converter_version=self.converter_version,
+            options=self.options,
         )
 
     def commit(self) -> SessionInfo:
@@ -328,8 +391,14 @@ class SessionWriter:
             with dataset_lock(root):
                 old = next((s for s in self.dataset.manifest().sessions if s.id == self.id), None)
                 units = session_units(self.id, info.files) | (session_units(self.id, old.files) if old else set())
-                commit_units(root, stage, sorted(units), self.id, info.files,
-                             lambda current: self.dataset._updated(current, info, self.overwrite))
+                commit_units(
+                    root,
+                    stage,
+                    units=sorted(units),
+                    session_id=self.id,
+                    new_files=info.files,
+                    update=lambda current: self.dataset._updated(current, info, self.overwrite),
+                )
             self.committed = info
         finally:
             discard_stage(root, stage)

@@ -79,8 +79,13 @@ def _print_report(report: ValidationReport, out: Console) -> None:
         out.print(f"{p.severity}: {p.file}: {p.where}: {p.message}", markup=False, highlight=False, soft_wrap=True)
     checked = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in report.checked.items())
     verdict = "valid" if report.ok else "INVALID"
-    out.print(f"{report.dataset}: {verdict} ({len(report.errors)} errors, {len(report.warnings)} warnings; "
-              f"checked {checked or 'nothing'})", markup=False, highlight=False, soft_wrap=True)
+    out.print(
+        f"{report.dataset}: {verdict} ({len(report.errors)} errors, {len(report.warnings)} warnings; "
+        f"checked {checked or 'nothing'})",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
 
 
 def _validate(args: argparse.Namespace, out: Console) -> int:
@@ -97,16 +102,29 @@ def _validate(args: argparse.Namespace, out: Console) -> int:
 def info_json(ds: Any, session: str | None) -> dict[str, Any]:
     sessions = [ds.session(session)] if session else list(ds.sessions)
     return {
-        "dataset": str(ds.root), "study": ds.study, "format_version": ds.manifest.format_version,
+        "dataset": str(ds.root),
+        "study": ds.study,
+        "format_version": ds.manifest.format_version,
         "sessions": [
             {
-                "id": s.id, "participants": list(s.participants), "start_utc": ns_to_iso(s.start_ns),
+                "id": s.id,
+                "participants": list(s.participants),
+                "start_utc": ns_to_iso(s.start_ns),
                 "duration_s": s.duration_ns / NS_PER_S,
                 "clocks": [c.to_json() for c in s.clocks],
                 "streams": [
-                    {"id": st.id, "kind": st.kind, "device": st.device, "participant": st.participant,
-                     "rate_hz": st.rate_hz, "measured_rate_hz": st.measured_rate_hz, "samples": st.sample_count,
-                     "duration_s": (st.stop_ns - st.start_ns) / NS_PER_S, "clock": st.clock, "video": st.video}
+                    {
+                        "id": st.id,
+                        "kind": st.kind,
+                        "device": st.device,
+                        "participant": st.participant,
+                        "rate_hz": st.rate_hz,
+                        "measured_rate_hz": st.measured_rate_hz,
+                        "samples": st.sample_count,
+                        "duration_s": (st.stop_ns - st.start_ns) / NS_PER_S,
+                        "clock": st.clock,
+                        "video": st.video,
+                    }
                     for st in s.streams
                 ],
             }
@@ -124,18 +142,24 @@ def _info(args: argparse.Namespace, out: Console) -> int:
         print(json.dumps(data, indent=2))
         return 0
     study = data["study"]
-    out.print(f"[bold]{study.get('name', study['id'])}[/bold]  ({data['dataset']}, format {data['format_version']}, "
-              f"{len(ds.sessions)} sessions)")
+    out.print(
+        f"[bold]{study.get('name', study['id'])}[/bold]  ({data['dataset']}, format {data['format_version']}, "
+        f"{len(ds.sessions)} sessions)"
+    )
     for s in data["sessions"]:
-        t = Table(title=f"session {s['id']} · {', '.join(s['participants'])} · {s['start_utc']} · {s['duration_s']:.1f} s",
-                  title_justify="left")
+        t = Table(
+            title=f"session {s['id']} · {', '.join(s['participants'])} · {s['start_utc']} · {s['duration_s']:.1f} s",
+            title_justify="left",
+        )
         for col in ("stream", "kind", "device", "rate Hz (nominal / measured)", "samples", "duration s", "clock"):
             t.add_column(col, justify="right" if col in ("samples", "duration s") else "left")
         for st in s["streams"]:
             rate = "-" if not st["rate_hz"] else f"{st['rate_hz']:g}"
             if st["measured_rate_hz"]:
                 rate += f" / {st['measured_rate_hz']:.2f}"
-            t.add_row(st["id"], st["kind"], st["device"], rate, str(st["samples"]), f"{st['duration_s']:.1f}", st["clock"])
+            t.add_row(
+                st["id"], st["kind"], st["device"], rate, str(st["samples"]), f"{st['duration_s']:.1f}", st["clock"]
+            )
         out.print(t)
         c = Table(title="clocks", title_justify="left")
         for col in ("clock", "method", "segments", "offset s", "drift ppm", "quality"):
@@ -143,9 +167,14 @@ def _info(args: argparse.Namespace, out: Console) -> int:
         for clock in s["clocks"]:
             seg = clock["segments"][0] if clock["segments"] else None
             quality = ", ".join(f"{k} {v:.3g}" for k, v in clock["quality"].items()) or "-"
-            c.add_row(clock["id"], clock["method"], str(len(clock["segments"])),
-                      "-" if seg is None else f"{seg['offset_ns'] / NS_PER_S:.6f}",
-                      "-" if seg is None else f"{seg['drift_ppm']:.2f}", quality)
+            c.add_row(
+                clock["id"],
+                clock["method"],
+                str(len(clock["segments"])),
+                "-" if seg is None else f"{seg['offset_ns'] / NS_PER_S:.6f}",
+                "-" if seg is None else f"{seg['drift_ppm']:.2f}",
+                quality,
+            )
         out.print(c)
     return 0
 
@@ -174,8 +203,14 @@ def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
                 tasks[stage] = bar.add_task(stage, total=total)
             bar.update(tasks[stage], completed=done, total=total)
 
-        result = run_demo(args.out, sessions=args.sessions, duration_s=args.duration, seed=args.seed,
-                          overwrite=args.overwrite, progress=progress)
+        result = run_demo(
+            args.out,
+            sessions=args.sessions,
+            duration_s=args.duration,
+            seed=args.seed,
+            overwrite=args.overwrite,
+            progress=progress,
+        )
     _print_report(result.validation, out)
     ns = argparse.Namespace(dataset=result.dataset, session=None, json=False)
     _info(ns, out)

@@ -70,7 +70,8 @@ class ClockModel:
         if not inside.all():
             bad = int(np.asarray(t_sync_ns)[~inside][0])
             raise InvalidDataError(
-                f"clock {self.clock_id!r}", found=f"time {bad} ns outside every segment",
+                f"clock {self.clock_id!r}",
+                found=f"time {bad} ns outside every segment",
                 expected="a synchronised time covered by the clock model",
             )
         return idx
@@ -105,7 +106,8 @@ class ClockModel:
         resets = np.flatnonzero(np.diff(t) < 0) + 1
         if len(resets) != len(self.segments) - 1:
             raise InvalidDataError(
-                f"clock {self.clock_id!r}", found=f"{len(resets)} clock resets in the timestamps",
+                f"clock {self.clock_id!r}",
+                found=f"{len(resets)} clock resets in the timestamps",
                 expected=f"{len(self.segments) - 1} (one per segment boundary)",
             )
         parts = np.split(t, resets)

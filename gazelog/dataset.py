@@ -50,9 +50,13 @@ class Dataset(DatasetReader):
         chosen = [s for s in chosen if s.kind != StreamKind.VIDEO_FRAME.value or streams is not None]
         if not chosen:
             raise NotFoundError(f"stream in session {session!r}", "(any)", available=[s.id for s in info.streams])
-        window = TimeWindow(info.start_ns if start_ns is None else start_ns, info.stop_ns if stop_ns is None else stop_ns)
+        window = TimeWindow(
+            info.start_ns if start_ns is None else start_ns, info.stop_ns if stop_ns is None else stop_ns
+        )
         if window.duration_ns <= 0:
-            raise InvalidDataError("aligned window", found=f"[{window.start_ns}, {window.stop_ns})", expected="a non-empty window")
+            raise InvalidDataError(
+                "aligned window", found=f"[{window.start_ns}, {window.stop_ns})", expected="a non-empty window"
+            )
         ticks = common_clock(window, rate_hz)
         out: dict[str, Any] = {}
         for st in chosen:
@@ -125,7 +129,9 @@ def _fill(col: Any) -> Any:
     return None
 
 
-def _align_intervals(st: StreamInfo, table: Any, t: np.ndarray[Any, Any], ticks: np.ndarray[Any, Any]) -> dict[str, Any]:
+def _align_intervals(
+    st: StreamInfo, table: Any, t: np.ndarray[Any, Any], ticks: np.ndarray[Any, Any]
+) -> dict[str, Any]:
     spec = kind_spec(st.kind)
     prefix = st.id + "."
     dur = table.column("duration_ns").to_numpy() if len(t) else np.zeros(0, np.int64)

@@ -40,8 +40,15 @@ def _quiet(stage: str, done: int, total: int) -> None:
     return None
 
 
-def run_demo(out: str | Path, *, sessions: int = 2, duration_s: float = 30.0, seed: int = 0,
-             overwrite: bool = False, progress: Progress = _quiet) -> DemoResult:
+def run_demo(
+    out: str | Path,
+    *,
+    sessions: int = 2,
+    duration_s: float = 30.0,
+    seed: int = 0,
+    overwrite: bool = False,
+    progress: Progress = _quiet,
+) -> DemoResult:
     """Run every stage into ``out`` (which must be absent or empty unless ``overwrite``)."""
     out = Path(out)
     if out.exists() and any(out.iterdir()):
@@ -53,10 +60,15 @@ def run_demo(out: str | Path, *, sessions: int = 2, duration_s: float = 30.0, se
     with DatasetWriter(dataset, study=DEMO_STUDY) as writer:
         for i in range(sessions):
             progress("write sessions", i, sessions)
-            with writer.session(f"s{i + 1:02d}", participants=["p1", "p2"], converter="gazelog.synthetic",
-                                metadata={"repetition": i + 1}) as sw:
-                write_synthetic_session(sw, duration_s=duration_s, seed=seed + i,
-                                        start_ns=START_NS + i * int((duration_s + 60) * NS_PER_S))
+            with writer.session(
+                f"s{i + 1:02d}",
+                participants=["p1", "p2"],
+                converter="gazelog.synthetic",
+                metadata={"repetition": i + 1},
+            ) as sw:
+                write_synthetic_session(
+                    sw, duration_s=duration_s, seed=seed + i, start_ns=START_NS + i * int((duration_s + 60) * NS_PER_S)
+                )
         progress("write sessions", sessions, sessions)
     progress("validate", 0, 1)
     report = validate_dataset(dataset)

@@ -56,9 +56,7 @@ def _as_rows(a: npt.ArrayLike, where: str, width: int) -> FloatArray:
     if arr.dtype.kind not in "biuf":
         raise InvalidDataError(where, found=f"dtype {arr.dtype}", expected="real numbers")
     if arr.ndim not in (1, 2) or arr.shape[-1] != width:
-        raise InvalidDataError(
-            where, found=f"shape {arr.shape}", expected=f"shape ({width},) or (n, {width})"
-        )
+        raise InvalidDataError(where, found=f"shape {arr.shape}", expected=f"shape ({width},) or (n, {width})")
     return arr.astype(np.float64, copy=False)
 
 
@@ -73,9 +71,7 @@ def _unit(q: npt.ArrayLike, where: str, *, allow_nan: bool) -> FloatArray:
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         found = f"norm {norm[i]:.9g}" if finite[i] else f"non-finite values {rows[i].tolist()}"
-        raise InvalidDataError(
-            f"{where}[{i}]", found=found, expected="a finite quaternion with non-zero norm"
-        )
+        raise InvalidDataError(f"{where}[{i}]", found=found, expected="a finite quaternion with non-zero norm")
     with np.errstate(invalid="ignore"):
         out = np.asarray(rows / norm[:, None], dtype=np.float64)
     return out.reshape(arr.shape)
@@ -90,9 +86,7 @@ def normalize_quaternions(q: npt.ArrayLike, *, allow_nan: bool = False) -> Float
     return _unit(q, "quaternions", allow_nan=allow_nan)
 
 
-def check_unit_quaternions(
-    q: npt.ArrayLike, where: str, tol: float = 1e-6, *, allow_nan: bool = False
-) -> FloatArray:
+def check_unit_quaternions(q: npt.ArrayLike, where: str, tol: float = 1e-6, *, allow_nan: bool = False) -> FloatArray:
     """Return ``q`` as float64 after checking every row has ``|norm - 1| <= tol``.
 
     The first offending row is named with its norm. Rows that are entirely NaN pass only
@@ -243,9 +237,7 @@ def slerp(t_src_ns: npt.ArrayLike, q_src: npt.ArrayLike, t_dst_ns: npt.ArrayLike
     outside = (t_dst < t_src[0]) | (t_dst > t_src[-1])
     if outside.any():
         i = int(np.flatnonzero(outside)[0])
-        raise InvalidDataError(
-            f"t_dst_ns[{i}]", found=int(t_dst[i]), expected=f"a time in [{t_src[0]}, {t_src[-1]}]"
-        )
+        raise InvalidDataError(f"t_dst_ns[{i}]", found=int(t_dst[i]), expected=f"a time in [{t_src[0]}, {t_src[-1]}]")
     if t_src.size == 1:
         return np.repeat(q, t_dst.size, axis=0)
     # Relative times keep full ns precision in float64 (exact for spans under ~104 days);

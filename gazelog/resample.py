@@ -127,9 +127,7 @@ def _check_fill(dtype: np.dtype[Any], fill: Any) -> None:
         stored = np.array(fill, dtype=dtype)
     except (TypeError, ValueError, OverflowError):
         raise InvalidDataError("fill", found=repr(fill), expected=expected) from None
-    if (dtype.kind == "U" and not isinstance(fill, str)) or (
-        dtype.kind == "S" and not isinstance(fill, bytes)
-    ):
+    if (dtype.kind == "U" and not isinstance(fill, str)) or (dtype.kind == "S" and not isinstance(fill, bytes)):
         raise InvalidDataError("fill", found=repr(fill), expected=expected)
     if dtype.kind in "biu" and stored.item() != fill:
         raise InvalidDataError("fill", found=repr(fill), expected=expected)
@@ -178,9 +176,7 @@ def resample(
         )
     kind = vals.dtype.kind
     if kind != "f" and kind not in _NON_FLOAT_KINDS:
-        raise InvalidDataError(
-            "values", found=f"dtype {vals.dtype}", expected="float, int, bool, str or object"
-        )
+        raise InvalidDataError("values", found=f"dtype {vals.dtype}", expected="float, int, bool, str or object")
     is_float = kind == "f"
     if method in (Interp.LINEAR, Interp.SLERP) and not is_float:
         raise InvalidDataError(
@@ -191,9 +187,7 @@ def resample(
     if is_float and fill is not None:
         raise UsageError("fill applies to non-float values only; invalid float rows are always NaN")
     if method is Interp.SLERP and (vals.ndim != 2 or vals.shape[1] != 4):
-        raise InvalidDataError(
-            "values", found=f"shape {vals.shape}", expected="(n, 4) xyzw quaternions for SLERP"
-        )
+        raise InvalidDataError("values", found=f"shape {vals.shape}", expected="(n, 4) xyzw quaternions for SLERP")
 
     keep = np.flatnonzero(~_gap_rows(vals))
     t, v = t_src[keep], vals[keep]
@@ -264,9 +258,7 @@ def overlap_window(spans: Iterable[tuple[int, int]]) -> TimeWindow:
     """
     pairs = [(int(first), int(last)) for first, last in spans]
     if not pairs:
-        raise InvalidDataError(
-            "overlap_window", found="no spans", expected="at least one (t_first_ns, t_last_ns)"
-        )
+        raise InvalidDataError("overlap_window", found="no spans", expected="at least one (t_first_ns, t_last_ns)")
     for i, (first, last) in enumerate(pairs):
         if first > last:
             raise InvalidDataError(f"spans[{i}]", found=(first, last), expected="t_first_ns <= t_last_ns")
