@@ -32,6 +32,15 @@ class Payloads(Sequence[bytes | memoryview]):
         self._buffer = memoryview(buffer)
         self._size = size
 
+    @property
+    def fixed_size(self) -> int:
+        """The size of every payload when they share one buffer, else 0."""
+        return self._size if self._items is None else 0
+
+    @property
+    def buffer(self) -> memoryview:
+        return self._buffer
+
     def __len__(self) -> int:
         if self._items is not None:
             return len(self._items)

@@ -7,13 +7,13 @@ from dataclasses import dataclass
 from typing import Any, BinaryIO
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
 
 from gazelog.errors import InvalidDataError
 from gazelog.formats.cdr import CdrWriter
 from gazelog.formats.codecs import Payloads, StreamCodec, encode_tf
 from gazelog.formats.inputs import StreamData
 from gazelog.formats.kinds import StreamKind
+from gazelog.formats.mcap_writer import McapStreamWriter
 from gazelog.formats.typestore import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_text, typestore
 
 #: Uncompressed bytes per chunk of the numeric MCAP: small chunks keep window reads cheap,
@@ -58,28 +58,21 @@ class Attachment:
 class _Channels:
     """Schema and channel registration, one schema per message type."""
 
-    def __init__(self, writer: Writer) -> None:
+    def __init__(self, writer: McapStreamWriter) -> None:
         self.writer = writer
         self.schemas: dict[str, int] = {}
 
     def channel(self, topic: str, msg_type: str, metadata: Mapping[str, str]) -> int:
         if msg_type not in self.schemas:
-            self.schemas[msg_type] = self.writer.register_schema(
-                name=msg_type, encoding=SCHEMA_ENCODING, data=schema_text(msg_type)
-            )
-        cid: int = self.writer.register_channel(
-            topic=topic,
-            message_encoding=MESSAGE_ENCODING,
-            schema_id=self.schemas[msg_type],
-            metadata=dict(metadata),
-        )
-        return cid
+            self.schemas[msg_type] = self.writer.add_schema(msg_type, SCHEMA_ENCODING, schema_text(msg_type))
+        return self.writer.add_channel(topic, MESSAGE_ENCODING, self.schemas[msg_type], metadata)
 
 
-def _start(f: BinaryIO, library: str, chunk_bytes: int, compression: CompressionType) -> Writer:
-    w = Writer(f, chunk_size=chunk_bytes, compression=compression)
-    w.start(profile="ros2", library=library)
-    return w
+def _add(w: McapStreamWriter, channel: int, t_ns: Any, payloads: Payloads) -> None:
+    if payloads.fixed_size:
+        w.add_messages(channel, t_ns, payloads.buffer, fixed_size=payloads.fixed_size)
+    else:
+        w.add_messages(channel, t_ns, list(payloads))
 
 
 def write_session_mcap(
@@ -92,46 +85,33 @@ def write_session_mcap(
     metadata: Mapping[str, Mapping[str, str]],
     start_ns: int,
 ) -> None:
-    """All non-video streams in one file, messages in log-time order across topics."""
-    w = _start(f, library, NUMERIC_CHUNK_BYTES, CompressionType.ZSTD)
+    """All non-video streams in one file; each chunk holds one channel's messages."""
+    w = McapStreamWriter(f, library=library, compression="zstd", chunk_bytes=NUMERIC_CHUNK_BYTES)
     ch = _Channels(w)
-    batches: list[tuple[int, Any, Payloads]] = []
-    for s in streams:
-        meta = {"offered_qos_profiles": QOS_VOLATILE, "gazelog.stream": s.id, "gazelog.kind": s.spec.kind.value}
-        cid = ch.channel(s.topic, s.spec.msg_type, meta)
-        codec = StreamCodec(s.spec, s.frame_id, s.joints)
-        batches.append((cid, s.t_ns, codec.encode(s.t_ns, s.t_device_ns, s.columns)))
     poses = [s for s in streams if s.spec.kind is StreamKind.POSE]
+    tf = None
     if poses:
         tf = ch.channel(
             TF_TOPIC, "tf2_msgs/msg/TFMessage", {"offered_qos_profiles": QOS_VOLATILE, "gazelog.derived": "pose"}
         )
-        for s in poses:
-            batches.append((tf, s.t_ns, encode_tf(s.frame_id, s.child_frame_id or s.id, s.t_ns, s.columns)))
+    tf_static = None
     if static_transforms:
-        cid = ch.channel(TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage", {"offered_qos_profiles": QOS_LATCHED})
-        data = _tf_static(static_transforms, start_ns)
-        w.add_message(cid, log_time=start_ns, data=data, publish_time=start_ns, sequence=0)
+        tf_static = ch.channel(TF_STATIC_TOPIC, "tf2_msgs/msg/TFMessage", {"offered_qos_profiles": QOS_LATCHED})
+    for s in streams:
+        meta = {"offered_qos_profiles": QOS_VOLATILE, "gazelog.stream": s.id, "gazelog.kind": s.spec.kind.value}
+        cid = ch.channel(s.topic, s.spec.msg_type, meta)
+        codec = StreamCodec(s.spec, s.frame_id, s.joints)
+        _add(w, cid, s.t_ns, codec.encode(s.t_ns, s.t_device_ns, s.columns))
+    if tf is not None:
+        for s in poses:
+            _add(w, tf, s.t_ns, encode_tf(s.frame_id, s.child_frame_id or s.id, s.t_ns, s.columns))
+    if tf_static is not None:
+        w.add_messages(tf_static, [start_ns], [_tf_static(static_transforms, start_ns)])
     for name, record in metadata.items():
         w.add_metadata(name, dict(record))
     for a in attachments:
-        w.add_attachment(create_time=start_ns, log_time=start_ns, name=a.name, media_type=a.media_type, data=a.data)
-    _write_merged(w, batches)
-    w.finish()  # type: ignore[no-untyped-call]
-
-
-def _write_merged(w: Writer, batches: Sequence[tuple[int, Any, Payloads]]) -> None:
-    if not batches:
-        return
-    t_all = np.concatenate([b[1] for b in batches])
-    which = np.concatenate([np.full(len(b[1]), i, dtype=np.int32) for i, b in enumerate(batches)])
-    row = np.concatenate([np.arange(len(b[1]), dtype=np.int64) for b in batches])
-    order = np.argsort(t_all, kind="stable")
-    cids = [b[0] for b in batches]
-    payloads = [b[2] for b in batches]
-    add = w.add_message
-    for t, i, r in zip(t_all[order].tolist(), which[order].tolist(), row[order].tolist(), strict=True):
-        add(cids[i], t, payloads[i][r], t, r & 0xFFFFFFFF)
+        w.add_attachment(a.name, a.media_type, a.data, log_time_ns=start_ns, create_time_ns=start_ns)
+    w.finish()
 
 
 def _tf_static(transforms: Sequence[StaticTransform], t_ns: int) -> bytes:
@@ -229,35 +209,43 @@ def write_video_mcap(
     image_format: str,
     intrinsics: CameraIntrinsics | None,
     gaze_pixels: Sequence[tuple[float, float] | None] | None,
-) -> list[int]:
-    """One video's frames as ``CompressedImage``; returns the size of every image."""
-    w = _start(f, library, VIDEO_CHUNK_BYTES, CompressionType.NONE)
+) -> None:
+    """One video's frames as ``CompressedImage`` (uncompressed chunks: JPEG does not shrink)."""
+    w = McapStreamWriter(f, library=library, compression="", chunk_bytes=VIDEO_CHUNK_BYTES)
     ch = _Channels(w)
     meta = {"offered_qos_profiles": QOS_VOLATILE, "gazelog.stream": frames.id}
     img = ch.channel(image_topic(frames.topic), "sensor_msgs/msg/CompressedImage", meta)
-    frame_id = frames.frame_id
-    t_list = frames.t_ns.tolist()
-    if intrinsics is not None and t_list:
+    info = None
+    if intrinsics is not None:
         info = ch.channel(
             camera_info_topic(frames.topic), "sensor_msgs/msg/CameraInfo", {"offered_qos_profiles": QOS_LATCHED}
         )
-        w.add_message(info, t_list[0], camera_info_cdr(intrinsics, t_list[0], frame_id), t_list[0], 0)
     ov = ch.channel(overlay_topic(frames.topic), "foxglove_msgs/msg/ImageAnnotations", meta) if gaze_pixels else None
-    sizes: list[int] = []
+    t_ns = frames.t_ns
+    t_list = t_ns.tolist()
     it = iter(images)
+    # Images arrive one by one (decoded and encoded lazily): write a chunk's worth at a time.
+    batch: list[bytes] = []
+    batch_start = batch_bytes = 0
     for i, t in enumerate(t_list):
         data = next(it, None)
         if data is None:
             raise InvalidDataError(
                 f"video {frames.id!r} images", found=f"{i} images", expected=f"{len(t_list)}, one per frame"
             )
-        w.add_message(img, t, compressed_image_cdr(t, frame_id, image_format, data), t, i)
-        sizes.append(len(data))
-        if ov is not None and gaze_pixels is not None:
-            w.add_message(ov, t, gaze_overlay_cdr(t, gaze_pixels[i]), t, i)
+        batch.append(compressed_image_cdr(t, frames.frame_id, image_format, data))
+        batch_bytes += len(batch[-1])
+        if batch_bytes >= VIDEO_CHUNK_BYTES:
+            w.add_messages(img, t_ns[batch_start : i + 1], batch, first_sequence=batch_start)
+            batch, batch_start, batch_bytes = [], i + 1, 0
     if next(it, None) is not None:
         raise InvalidDataError(
             f"video {frames.id!r} images", found="more images than frames", expected=f"{len(t_list)}"
         )
-    w.finish()  # type: ignore[no-untyped-call]
-    return sizes
+    if batch:
+        w.add_messages(img, t_ns[batch_start:], batch, first_sequence=batch_start)
+    if info is not None and t_list:
+        w.add_messages(info, t_ns[:1], [camera_info_cdr(intrinsics, t_list[0], frames.frame_id)])  # type: ignore[arg-type]
+    if ov is not None and gaze_pixels is not None:
+        w.add_messages(ov, t_ns, [gaze_overlay_cdr(t, px) for t, px in zip(t_list, gaze_pixels, strict=True)])
+    w.finish()

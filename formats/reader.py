@@ -53,12 +53,26 @@ class DatasetReader:
         self.root = Path(path)
         self.manifest: Manifest = load_manifest(self.root)
         check_no_interrupted_commit(self.root)
+        #: Open MCAP readers by path, with the (size, mtime) they were opened at: parsing the
+        #: summary of a long session costs tens of ms, so it is read once, not per query.
+        self._mcap: dict[Path, tuple[Any, Any, tuple[int, int]]] = {}
 
     def __enter__(self) -> DatasetReader:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        return None
+        self.close()
+
+    def close(self) -> None:
+        """Close the MCAP files this reader keeps open (it reopens them when needed)."""
+        for f, _reader, _key in self._mcap.values():
+            f.close()
+        self._mcap.clear()
+
+    def __del__(self) -> None:
+        # A dataset dropped without close() must not leak file handles.
+        if "_mcap" in self.__dict__:
+            self.close()
 
     def __repr__(self) -> str:
         return f"<gazelog dataset {str(self.root)!r}: {len(self.sessions)} sessions>"
@@ -154,18 +168,28 @@ class DatasetReader:
 
     # -- MCAP --------------------------------------------------------------------------
     def _open_mcap(self, path: Path) -> Any:
+        """A seeking reader with its summary loaded. Generators may share it: the reader seeks
+        before every chunk it reads and yields only between chunks."""
         if not path.is_file():
             raise MissingFileError("missing: the manifest lists this MCAP file", path=path)
+        stat = path.stat()
+        key = (stat.st_size, stat.st_mtime_ns)
+        cached = self._mcap.get(path)
+        if cached is not None and cached[2] == key:
+            return cached[1]
+        if cached is not None:
+            cached[0].close()
         from mcap.reader import make_reader
 
-        f = open(path, "rb")  # noqa: SIM115 - the caller's generator closes it
+        f = open(path, "rb")  # noqa: SIM115 - kept open for later queries; close() closes it
         try:
             reader = make_reader(f)
             reader.get_summary()
         except _mcap_errors() as exc:
             f.close()
             raise CorruptFileError(path, detail=f"cannot read the MCAP summary ({type(exc).__name__}: {exc})") from None
-        return f, reader
+        self._mcap[path] = (f, reader, key)
+        return reader
 
     def messages(
         self,
@@ -185,25 +209,24 @@ class DatasetReader:
         if topics is not None:
             wanted = (wanted or []) + list(topics)
         path = self.root / info.mcap
-        f, reader = self._open_mcap(path)
+        reader = self._open_mcap(path)
         codecs = {t: (_codec(s), s, info.clock(s.clock)) for t, s in by_topic.items()}
         generic: dict[Any, Any] = {}
         try:
-            with f:
-                it = reader.iter_messages(topics=wanted, starting_at=start_ns, ending_before=stop_ns)
-                for schema, channel, msg in it:
-                    topic = channel.topic
-                    if topic in codecs:
-                        codec, st, clock = codecs[topic]
-                        if codec.spec.is_custom_msg:
-                            record = codec.decode(msg.data)
-                        else:
-                            # Standard types have no device-time field: invert the clock model.
-                            t_dev = int(clock.to_device(np.array([msg.log_time]))[0])
-                            record = codec.decode(msg.data, t_dev)
-                        yield Message(topic, st.id, msg.log_time, record)
+            it = reader.iter_messages(topics=wanted, starting_at=start_ns, ending_before=stop_ns)
+            for schema, channel, msg in it:
+                topic = channel.topic
+                if topic in codecs:
+                    codec, st, clock = codecs[topic]
+                    if codec.spec.is_custom_msg:
+                        record = codec.decode(msg.data)
                     else:
-                        yield Message(topic, None, msg.log_time, _decode_generic(generic, schema, channel, msg))
+                        # Standard types have no device-time field: invert the clock model.
+                        t_dev = int(clock.to_device(np.array([msg.log_time]))[0])
+                        record = codec.decode(msg.data, t_dev)
+                    yield Message(topic, st.id, msg.log_time, record)
+                else:
+                    yield Message(topic, None, msg.log_time, _decode_generic(generic, schema, channel, msg))
         except _mcap_errors() as exc:
             raise CorruptFileError(path, detail=f"{type(exc).__name__}: {exc}") from None
 
@@ -215,29 +238,26 @@ class DatasetReader:
         if st.video is None:
             raise NotFoundError(f"video file of stream {stream!r}", stream, available=[])
         path = self.root / st.video
-        f, reader = self._open_mcap(path)
+        reader = self._open_mcap(path)
         try:
-            with f:
-                for _, _, msg in reader.iter_messages(
-                    topics=[image_topic(st.topic)], starting_at=start_ns, ending_before=stop_ns
-                ):
-                    r = CdrReader(msg.data)
-                    r.header()
-                    fmt = r.string()
-                    n = r.u32()
-                    yield VideoImage(msg.log_time, fmt, bytes(r.data[r.pos : r.pos + n]))
+            for _, _, msg in reader.iter_messages(
+                topics=[image_topic(st.topic)], starting_at=start_ns, ending_before=stop_ns
+            ):
+                r = CdrReader(msg.data)
+                r.header()
+                fmt = r.string()
+                n = r.u32()
+                yield VideoImage(msg.log_time, fmt, bytes(r.data[r.pos : r.pos + n]))
         except _mcap_errors() as exc:
             raise CorruptFileError(path, detail=f"{type(exc).__name__}: {exc}") from None
 
     def mcap_metadata(self, session: str) -> dict[str, dict[str, str]]:
-        f, reader = self._open_mcap(self.root / self.session(session).mcap)
-        with f:
-            return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        reader = self._open_mcap(self.root / self.session(session).mcap)
+        return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
 
     def attachments(self, session: str) -> dict[str, bytes]:
-        f, reader = self._open_mcap(self.root / self.session(session).mcap)
-        with f:
-            return {a.name: bytes(a.data) for a in reader.iter_attachments()}
+        reader = self._open_mcap(self.root / self.session(session).mcap)
+        return {a.name: bytes(a.data) for a in reader.iter_attachments()}
 
 
 def _codec(st: StreamInfo) -> StreamCodec:
