@@ -163,63 +163,63 @@ def _compare(report: ValidationReport, file: str, st: StreamInfo, t: Any, digest
 
 
 def _check_mcap(root: Path, s: SessionInfo, report: ValidationReport) -> None:
+    """Read the session MCAP one stream at a time (memory bounded by the largest stream), CRCs checked."""
     from mcap.reader import make_reader
 
     path = root / s.mcap
-    payloads: dict[str, list[bytes]] = defaultdict(list)
-    times: dict[str, list[int]] = defaultdict(list)
     try:
         with open(path, "rb") as f:
             reader = make_reader(f, validate_crcs=True)
-            summary = reader.get_summary()
-            if summary is None:
+            if reader.get_summary() is None:
                 report.error(s.mcap, "summary", "the MCAP file has no summary section")
                 return
             header = reader.get_header()
             if header.profile != "ros2":
                 report.error(s.mcap, "header", f"profile {header.profile!r}, expected 'ros2'")
-            by_topic = {st.topic: st for st in s.streams}
-            channels_seen: set[int] = set()
-            late_publish: set[str] = set()
-            for schema, channel, msg in reader.iter_messages(topics=list(by_topic)):
-                if channel.id not in channels_seen:
-                    channels_seen.add(channel.id)
-                    if channel.message_encoding != "cdr" or (schema is not None and schema.encoding != "ros2msg"):
-                        report.error(s.mcap, f"channel {channel.topic}", "expected cdr messages with ros2msg schemas")
-                    expected_type = kind_spec(by_topic[channel.topic].kind).msg_type
-                    if schema is None or schema.name != expected_type:
-                        found = None if schema is None else schema.name
-                        report.error(
-                            s.mcap, f"channel {channel.topic}", f"schema {found!r}, expected {expected_type!r}"
-                        )
-                if msg.publish_time != msg.log_time and channel.topic not in late_publish:
-                    late_publish.add(channel.topic)
-                    report.error(s.mcap, f"channel {channel.topic}", "publish time differs from log time")
-                payloads[channel.topic].append(msg.data)
-                times[channel.topic].append(msg.log_time)
+            for st in s.streams:
+                _check_mcap_stream(reader, s, st, report)
     except Exception as exc:
         report.error(s.mcap, "mcap", f"corrupt or truncated MCAP ({type(exc).__name__}: {exc})")
         return
     report.checked["mcap_files"] += 1
-    for st in s.streams:
-        codec = StreamCodec(kind_spec(st.kind), st.frame_id, st.joints)
-        try:
-            cols = codec.decode_columns(payloads.get(st.topic, []))
-        except (ValueError, IndexError) as exc:
-            report.error(s.mcap, f"stream {st.id}", f"messages do not decode as {codec.spec.msg_type}: {exc}")
-            continue
-        log = np.array(times.get(st.topic, []), dtype=np.int64)
-        if not np.array_equal(log, cols["t_ns"]):
-            report.error(s.mcap, f"stream {st.id}", "header stamps differ from log times")
-        bad = codec.frame_mismatch(payloads.get(st.topic, []))
-        if bad >= 0:
-            report.error(
-                s.mcap,
-                f"stream {st.id}",
-                f"message {bad}: header frame id (or constant fields) differ from the stream's frame {st.frame_id!r}",
-            )
-        _compare(report, s.mcap, st, cols["t_ns"], content_digest(codec.spec, cols["t_ns"], cols), what="MCAP")
-        report.checked["mcap_streams"] += 1
+
+
+def _check_mcap_stream(reader: Any, s: SessionInfo, st: StreamInfo, report: ValidationReport) -> None:
+    codec = StreamCodec(kind_spec(st.kind), st.frame_id, st.joints)
+    where = f"channel {st.topic}"
+    payloads: list[bytes] = []
+    times: list[int] = []
+    first = True
+    late_publish = False
+    for schema, channel, msg in reader.iter_messages(topics=[st.topic]):
+        if first:
+            first = False
+            if channel.message_encoding != "cdr" or (schema is not None and schema.encoding != "ros2msg"):
+                report.error(s.mcap, where, "expected cdr messages with ros2msg schemas")
+            if schema is None or schema.name != codec.spec.msg_type:
+                found = None if schema is None else schema.name
+                report.error(s.mcap, where, f"schema {found!r}, expected {codec.spec.msg_type!r}")
+        if msg.publish_time != msg.log_time and not late_publish:
+            late_publish = True
+            report.error(s.mcap, where, "publish time differs from log time")
+        payloads.append(msg.data)
+        times.append(msg.log_time)
+    try:
+        cols = codec.decode_columns(payloads)
+    except (ValueError, IndexError) as exc:
+        report.error(s.mcap, f"stream {st.id}", f"messages do not decode as {codec.spec.msg_type}: {exc}")
+        return
+    if not np.array_equal(np.array(times, dtype=np.int64), cols["t_ns"]):
+        report.error(s.mcap, f"stream {st.id}", "header stamps differ from log times")
+    bad = codec.frame_mismatch(payloads)
+    if bad >= 0:
+        report.error(
+            s.mcap,
+            f"stream {st.id}",
+            f"message {bad}: header frame id (or constant fields) differ from the stream's frame {st.frame_id!r}",
+        )
+    _compare(report, s.mcap, st, cols["t_ns"], content_digest(codec.spec, cols["t_ns"], cols), what="MCAP")
+    report.checked["mcap_streams"] += 1
 
 
 def _check_table(root: Path, s: SessionInfo, f: dict[str, Any], report: ValidationReport) -> None:
