@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import TYPE_CHECKING
 
 from gazelog.errors import GazelogError
@@ -14,8 +15,8 @@ if TYPE_CHECKING:
 __all__ = ["Dataset", "GazelogError", "__version__", "open_dataset"]
 
 
-def open_dataset(path: str | object) -> Dataset:
-    """Open a gazelog dataset folder for reading (validates the manifest on open)."""
+def open_dataset(path: str | os.PathLike[str]) -> Dataset:
+    """Open a gazelog dataset folder for reading (checks the manifest on open)."""
     from gazelog.dataset import Dataset
 
-    return Dataset(path)  # type: ignore[arg-type]
+    return Dataset(path)

@@ -38,12 +38,13 @@ class Dataset(DatasetReader):
         """Streams of one session resampled onto one clock at ``rate_hz``.
 
         One row per tick ``start + k / rate_hz`` in ``[start_ns, stop_ns)`` (default: the
-        session's span), indexed by ``t`` (UTC timestamps). Columns are ``<stream>.<column>``
-        plus ``<stream>.valid``. Positions, gaze and other floats are interpolated linearly,
-        quaternions by slerp, integers and strings take the nearest sample (labels the last
-        one, sample-and-hold); interval kinds give the interval active at each tick. A tick is
-        invalid (NaN) where the source has a gap longer than ``max_gap_ns`` (default 2.5
-        nominal periods of that stream).
+        session's span), indexed by ``t`` (UTC timestamps). ``streams`` defaults to every
+        stream but the video frame indexes. Columns are ``<stream>.<column>`` plus
+        ``<stream>.valid``. Positions, gaze and other floats are interpolated linearly,
+        quaternions by slerp, integers and strings take the nearest sample; label streams hold
+        the last label (sample-and-hold) in every column; interval kinds give the interval
+        active at each tick. A tick is invalid (NaN) where the source has a gap longer than
+        ``max_gap_ns`` (default 2.5 nominal periods of that stream).
         """
         info = self.session(session)
         chosen = list(info.streams) if streams is None else [info.stream(s) for s in streams]
