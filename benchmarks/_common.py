@@ -78,32 +78,38 @@ def prepare_session(arrays: Sequence[SyntheticStream], clocks: dict[str, ClockMo
 def write_dataset(root: Path, duration_s: float, seed: int = 0, session_id: str = SESSION_ID) -> dict[str, Any]:
     """A one-session dataset through the public writer (DatasetWriter + SessionWriter.add_stream).
 
-    Returns the timings of the steps and the message counts.
+    Returns the timings of the steps (wall and process CPU seconds), the message counts and the
+    bytes of the input arrays (times and columns).
     """
     from gazelog.formats.writer import DatasetWriter
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     arrays = session_arrays(duration_s, seed)
     clocks = session_clocks(duration_s, seed)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     with DatasetWriter(root, study=STUDY, participants=[p for p, _ in PARTICIPANTS]) as dw:
         sw = dw.session(session_id, participants=[p for p, _ in PARTICIPANTS])
         for c in clocks.values():
             sw.add_clock(c)
         for s in arrays:
             sw.add_stream(s.kind, s.stream_id, s.t_ns, s.columns, t_device_ns=device_times(s, clocks), **s.info)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         sw.commit()
-    t3 = time.perf_counter()
+    t3, c3 = time.perf_counter(), time.process_time()
     samples = sum(len(s.t_ns) for s in arrays)
     tf = sum(len(s.t_ns) for s in arrays if s.kind == "pose")
+    input_bytes = sum(s.t_ns.nbytes + sum(np.asarray(v).nbytes for v in s.columns.values()) for s in arrays)
     return {
         "synth_s": t1 - t0,
         "add_s": t2 - t1,
         "commit_s": t3 - t2,
+        "synth_cpu_s": c1 - c0,
+        "add_cpu_s": c2 - c1,
+        "commit_cpu_s": c3 - c2,
         "samples": samples,
         "tf_messages": tf,
         "streams": len(arrays),
+        "input_bytes": input_bytes,
     }
 
 

@@ -4,13 +4,16 @@ Target (the issue): reading a 10 s window of one topic from a 60-minute session'
 most 100 ms.
 
 The dataset is written through the public writer (``DatasetWriter`` + ``SessionWriter.add_stream``,
-a two-participant session of ``--minutes`` minutes; 60 minutes takes about 35 s and 2.3 GiB of
-memory) in a child process, so the measuring process starts with a clean heap; ``--dataset DIR``
-reuses one written before. Then, for ``--windows`` windows spread evenly across the session:
+a two-participant session of ``--minutes`` minutes; 60 minutes takes about 15 s) in a child
+process, so the measuring process starts with a clean heap; ``--dataset DIR`` reuses one
+written before. Then, for ``--windows`` windows spread evenly across the session:
 
-* ours: ``list(ds.messages(session, streams=['p1/gaze'], start_ns=a, stop_ns=a + 10 s))`` on a
-  dataset opened once with ``gazelog.open_dataset`` (the MCAP file is opened, and its summary
-  read, by every call, as the API does), records decoded;
+* ours, cached: ``list(ds.messages(session, streams=['p1/gaze'], start_ns=a, stop_ns=a + 10 s))``
+  on a dataset opened once with ``gazelog.open_dataset``; the dataset keeps the MCAP reader
+  open, so its summary is parsed once (by the untimed warm-up call), records decoded;
+* ours, cold: the same window through a freshly opened dataset each time
+  (``with gazelog.open_dataset(root) as d: list(d.messages(...))``): manifest load, file
+  open and summary parse included, as in a process that reads one window and exits;
 * raw mcap window (reference): ``mcap``'s ``make_reader(f).iter_messages(topics, starting_at,
   ending_before)`` on the same file, no decoding: what the library underneath costs; and the
   same on a reader kept open (summary parsed once): what is left without the summary;
@@ -18,7 +21,9 @@ reuses one written before. Then, for ``--windows`` windows spread evenly across 
   each message deserialised with ``deserialize_cdr``;
 * full scan (baseline): one linear read of the whole topic with ``mcap``'s reader, no decoding.
 
-Reported: mean and max over the windows; speedup = baseline / our mean.
+Reported: mean and max over the windows (the target applies to both, for both paths);
+speedup = baseline / our cached mean. The session MCAP's chunk count and the chunks a window
+touches are read from its summary.
 
     /work/venv/bin/python benchmarks/bench_mcap_window.py              # 60 minutes
     /work/venv/bin/python benchmarks/bench_mcap_window.py --minutes 5  # quick
@@ -68,6 +73,19 @@ def full_scan(path: Path) -> int:
 
     with open(path, "rb") as f:
         return sum(1 for _ in make_reader(f).iter_messages(topics=[TOPIC]))
+
+
+def chunk_stats(path: Path, windows: list[tuple[int, int]]) -> tuple[int, int, float]:
+    """Chunks in the file, chunks holding TOPIC, and the mean number of those a window overlaps."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    ids = {cid for cid, ch in summary.channels.items() if ch.topic == TOPIC}
+    mine = [c for c in summary.chunk_indexes if ids & set(c.message_index_offsets)]
+    touched = [sum(1 for c in mine if c.message_start_time < b and c.message_end_time >= a) for a, b in windows]
+    return len(summary.chunk_indexes), len(mine), statistics.fmean(touched)
 
 
 def over_windows(fn: Callable[[int, int], Any], windows: list[tuple[int, int]]) -> C.Stats:
@@ -122,7 +140,15 @@ def main() -> None:
             counts.append(len(msgs))
             return len(msgs)
 
+        def cold(a: int, b: int) -> int:
+            with gazelog.open_dataset(ds_root) as d:
+                msgs = list(d.messages(C.SESSION_ID, streams=[STREAM], start_ns=a, stop_ns=b))
+            assert all(m.stream == STREAM and a <= m.log_time_ns < b for m in msgs)
+            return len(msgs)
+
         st_ours = over_windows(ours, windows)
+        st_cold = over_windows(cold, windows)
+        cold_counts = [cold(a, b) for a, b in windows]
         gc.disable()  # diagnostic: how much of the spread is the cyclic garbage collector
         try:
             st_nogc = over_windows(ours, windows)
@@ -141,14 +167,19 @@ def main() -> None:
         raw_counts = [raw_window(mcap_path, a, b) for a, b in windows]
         scan = None if args.no_scan else C.timed(lambda: full_scan(mcap_path))
         summary = C.repeat(lambda: _summary(mcap_path), 5)
+        n_chunks, topic_chunks, touched = chunk_stats(mcap_path, windows)
         if args.profile:
-            print("\ncProfile of one window read (ours):")
+            print("\ncProfile of one window read (ours, cached reader):")
             C.profile(lambda: ours(*windows[len(windows) // 2]))
+            print("\ncProfile of one window read (ours, cold: fresh open_dataset):")
+            C.profile(lambda: cold(*windows[len(windows) // 2]))
+        ds.close()
 
     ok = st_ours.mean <= TARGET_S and st_ours.max <= TARGET_S
+    ok_cold = st_cold.mean <= TARGET_S and st_cold.max <= TARGET_S
     rows = [
         [
-            "ours: ds.messages, mean",
+            "ours: ds.messages (cached reader), mean",
             C.fmt_s(st_ours.mean),
             C.fmt_s(st_ours.cpu_mean),
             f"≤ {TARGET_S * 1e3:g} ms",
@@ -157,7 +188,7 @@ def main() -> None:
             C.verdict(st_ours.mean <= TARGET_S),
         ],
         [
-            "ours: ds.messages, max",
+            "ours: ds.messages (cached reader), max",
             C.fmt_s(st_ours.max),
             "-",
             f"≤ {TARGET_S * 1e3:g} ms",
@@ -166,7 +197,25 @@ def main() -> None:
             C.verdict(st_ours.max <= TARGET_S),
         ],
         [
-            f"  (ours, gc disabled; max {C.fmt_s(st_nogc.max)})",
+            "ours cold: open_dataset + ds.messages, mean",
+            C.fmt_s(st_cold.mean),
+            C.fmt_s(st_cold.cpu_mean),
+            f"≤ {TARGET_S * 1e3:g} ms",
+            "-",
+            "-",
+            C.verdict(st_cold.mean <= TARGET_S),
+        ],
+        [
+            "ours cold: open_dataset + ds.messages, max",
+            C.fmt_s(st_cold.max),
+            "-",
+            f"≤ {TARGET_S * 1e3:g} ms",
+            "-",
+            "-",
+            C.verdict(st_cold.max <= TARGET_S),
+        ],
+        [
+            f"  (ours cached, gc disabled; max {C.fmt_s(st_nogc.max)})",
             C.fmt_s(st_nogc.mean),
             C.fmt_s(st_nogc.cpu_mean),
             "-",
@@ -219,14 +268,21 @@ def main() -> None:
     )
     C.print_table(
         f"{TOPIC}: {statistics.fmean(counts):.0f} messages per window "
-        f"(raw mcap: {statistics.fmean(raw_counts):.0f}); full topic {scan.result if scan else '?'} messages",
+        f"(cold: {statistics.fmean(cold_counts):.0f}; raw mcap: {statistics.fmean(raw_counts):.0f}); "
+        f"full topic {scan.result if scan else '?'} messages",
         C.RESULT_HEADER,
         rows,
     )
     print(
-        f"target met (mean and max ≤ {TARGET_S * 1e3:g} ms): {'yes' if ok else 'NO'}; "
-        f"per-window ms: {', '.join(f'{t * 1e3:.0f}' for t in st_ours.walls)}"
+        f"MCAP: {n_chunks:,} chunks, {topic_chunks:,} of them hold {TOPIC}; "
+        f"a window overlaps {touched:.1f} of those on average"
     )
+    print(
+        f"target met (mean and max ≤ {TARGET_S * 1e3:g} ms): cached {'yes' if ok else 'NO'}, "
+        f"cold {'yes' if ok_cold else 'NO'}"
+    )
+    print(f"per-window ms, cached: {', '.join(f'{t * 1e3:.0f}' for t in st_ours.walls)}")
+    print(f"per-window ms, cold:   {', '.join(f'{t * 1e3:.0f}' for t in st_cold.walls)}")
 
 
 def _summary(path: Path) -> Any:

@@ -5,15 +5,20 @@ messages (default: a 10-minute session, 4 rigid bodies at 120 Hz, 2 gaze at 60 H
 120 Hz, plus the /tf mirror of every pose sample).
 
 * ours: ``write_session_mcap`` from ``StreamData`` (built beforehand by ``prepare_stream``;
-  its time is reported on its own line and in the "incl. prepare_stream" row).
+  its time is reported on its own line and in the "incl. prepare_stream" row). It writes with
+  gazelog's own ``McapStreamWriter``: one stream at a time, message records built in one numpy
+  operation, each chunk (≤ 256 KiB uncompressed) holding one channel's messages.
 * baseline A, the idiomatic rosbags path: ``rosbags.rosbag2.Writer`` (version 9, MCAP storage,
   zstd storage compression) writing every message built as a rosbags typestore object from
   the same arrays and serialised with ``serialize_cdr``, in the same time order, /tf included.
 * baseline B, writer only: the same Writer given our pre-serialised payloads
   (``StreamCodec.encode`` / ``encode_tf``, not timed).
 
-Both outputs are read back with ``mcap``: the message count of every topic must agree, and
-(unless ``--no-check-bytes``) the payloads of every topic must be byte-identical.
+The rosbags Writer is given the messages in log-time order (as a recorder would write them);
+ours is given whole streams. All outputs are read back with ``mcap``: the message count of
+every topic must agree (summary statistics and a full scan), and (unless ``--no-check-bytes``)
+the payloads of every topic, in log-time order, must be byte-identical. The chunk layout of
+each file (chunks, channels per chunk, mean uncompressed size) is read from its summary.
 
     /work/venv/bin/python benchmarks/bench_mcap_write.py             # the issue's 10 minutes
     /work/venv/bin/python benchmarks/bench_mcap_write.py --minutes 1 # quick
@@ -45,8 +50,11 @@ _POSE = ("x_m", "y_m", "z_m", "qx", "qy", "qz", "qw")
 def merged_order(streams: Sequence[StreamData]) -> tuple[list[tuple[str, StreamData]], list[int], list[int], list[int]]:
     """(topic, stream) per batch and the (time, batch, row) of every message in log-time order.
 
-    The same batches in the same order as ``write_session_mcap`` (each stream, then the /tf
-    mirror of each pose stream) and the same stable sort, so all writers see one sequence.
+    The batches are those of ``write_session_mcap`` (each stream, then the /tf mirror of each
+    pose stream), merged by a stable sort on log time: the order the rosbags Writer gets. At
+    equal times (the four pose streams share their 120 Hz ticks) /tf keeps the batch order,
+    which is also the file order of our one-channel chunks, so a log-time-ordered read of
+    either file yields /tf in the same order.
     """
     batches = [(s.topic, s) for s in streams] + [(TF_TOPIC, s) for s in streams if s.spec.kind is StreamKind.POSE]
     t_all = np.concatenate([s.t_ns for _, s in batches])
@@ -221,6 +229,21 @@ def topic_counts(path: Path) -> dict[str, int]:
     return dict(out)
 
 
+def chunk_layout(path: Path) -> dict[str, float]:
+    """Chunks of the file, the most channels any chunk holds, and the mean uncompressed chunk size."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    chunks = summary.chunk_indexes
+    return {
+        "chunks": len(chunks),
+        "max_channels": max((len(c.message_index_offsets) for c in chunks), default=0),
+        "mean_bytes": sum(c.uncompressed_size for c in chunks) / max(1, len(chunks)),
+    }
+
+
 def topic_digests(path: Path) -> tuple[dict[str, str], dict[str, int]]:
     """sha256 of every topic's payloads in log-time order, and the counts found by a full scan."""
     from mcap.reader import make_reader
@@ -300,6 +323,7 @@ def main() -> None:
                 digests[k] = d
                 same_counts = same_counts and scanned == counts[k]
         sizes = {k: v.stat().st_size for k, v in files.items()}
+        layouts = {k: chunk_layout(v) for k, v in files.items()}
         if args.profile:
             print("\ncProfile of write_session_mcap (top 15 by own time):")
             C.profile(lambda: write_ours(fresh("profiled.mcap"), streams), sort="tottime")
@@ -368,10 +392,19 @@ def main() -> None:
                     f"payloads byte-identical to ours ({k}): {len(same[k])}/{len(topics)} topics"
                     + ("" if len(same[k]) == len(topics) else f"; differ: {sorted(set(topics) - set(same[k]))}")
                 )
-    print(
-        "file sizes: "
-        + ", ".join(f"{k} {C.fmt_bytes(v)}" for k, v in sizes.items())
-        + "  (ours: 256 KiB zstd chunks with CRCs; rosbags: 1 MiB zstd chunks, no CRCs)"
+    C.print_table(
+        "files (zstd chunks; ours writes chunk CRCs, rosbags does not)",
+        ["file", "size", "chunks", "channels/chunk (max)", "mean chunk (uncompressed)"],
+        [
+            [
+                k,
+                C.fmt_bytes(sizes[k]),
+                f"{layouts[k]['chunks']:,}",
+                f"{layouts[k]['max_channels']}",
+                C.fmt_bytes(layouts[k]["mean_bytes"]),
+            ]
+            for k in files
+        ],
     )
 
 

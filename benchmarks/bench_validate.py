@@ -3,12 +3,17 @@
 No target in the issue (a useful extra). The dataset is written through the public writer
 (``DatasetWriter`` + ``SessionWriter.add_stream``, default 10 minutes), then validated
 ``--repeat`` times. Throughput is the session's stream messages (the samples the MCAP check
-decodes and compares; the /tf mirror is read but not checked) per second.
+decodes and compares) per second. ``validate_dataset`` reads the session MCAP one stream at a
+time (``iter_messages(topics=[topic])``, CRCs checked); since each chunk holds one channel,
+that decompresses only the stream's own chunks, and the /tf mirror is covered by the file's
+sha256 only.
 
-Baseline, the floor of any validator that reads everything: one pass of ``mcap``'s reader
-with CRC checks over the stream topics (no decoding), plus ``pyarrow.parquet.read_table`` of
-every table and a sha256 of every file. speedup = baseline / ours (< 1: validation costs more
-than just reading the bytes).
+Baseline, reading everything once without checking it: one log-time-ordered pass of
+``mcap``'s reader with CRC checks over the stream topics (no decoding), plus
+``pyarrow.parquet.read_table`` of every table and a sha256 of every file. speedup =
+baseline / ours (< 1: validation costs more than just reading the bytes). For reference, the
+same read done the way the validator reads, one stream at a time (the floor of its access
+pattern; the rest of its time is decoding and checking).
 
     /work/venv/bin/python benchmarks/bench_validate.py
     /work/venv/bin/python benchmarks/bench_validate.py --minutes 1
@@ -27,7 +32,7 @@ from gazelog.formats.content import file_sha256
 from gazelog.formats.validate import validate_dataset
 
 
-def read_everything(root: Path, ds: Any) -> int:
+def read_everything(root: Path, ds: Any, *, per_stream: bool = False) -> int:
     from mcap.reader import make_reader
 
     sess = ds.session(C.SESSION_ID)
@@ -36,9 +41,12 @@ def read_everything(root: Path, ds: Any) -> int:
         file_sha256(root / f["path"])
         if f["role"] == "table":
             pq.read_table(root / f["path"])
+    topics = [s.topic for s in sess.streams]
     with open(root / sess.mcap, "rb") as fh:
-        for _ in make_reader(fh, validate_crcs=True).iter_messages(topics=[s.topic for s in sess.streams]):
-            n += 1
+        reader = make_reader(fh, validate_crcs=True)
+        for group in [[t] for t in topics] if per_stream else [topics]:
+            for _ in reader.iter_messages(topics=group):
+                n += 1
     return n
 
 
@@ -67,6 +75,7 @@ def main() -> None:
         ours = C.repeat(lambda: validate_dataset(ds_root), args.repeat, warmup=0)
         report = ours.result
         base = C.repeat(lambda: read_everything(ds_root, ds), args.repeat, warmup=0)
+        per = C.repeat(lambda: read_everything(ds_root, ds, per_stream=True), args.repeat, warmup=0)
         if args.profile:
             print("\ncProfile of validate_dataset (top 20 by own time):")
             C.profile(lambda: validate_dataset(ds_root), top=20, sort="tottime")
@@ -99,13 +108,22 @@ def main() -> None:
             "-",
             "-",
         ],
+        [
+            "  (ref.: same, mcap read one stream at a time)",
+            C.fmt_s(per.median),
+            C.fmt_s(per.cpu_median),
+            "-",
+            "-",
+            C.fmt_ratio(C.speedup(per.median, ours.median)),
+            "-",
+        ],
     ]
     C.print_table(
         f"median of {args.repeat} runs (ours min {C.fmt_s(ours.min)}, max {C.fmt_s(ours.max)})", C.RESULT_HEADER, rows
     )
     print(
         f"report: valid={report.ok}, {len(report.errors)} errors, {len(report.warnings)} warnings, "
-        f"checked {dict(report.checked)}; baseline read {base.result:,} messages"
+        f"checked {dict(report.checked)}; baseline read {base.result:,} messages ({per.result:,} one stream at a time)"
     )
 
 

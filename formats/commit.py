@@ -166,8 +166,9 @@ def recover(root: Path) -> list[str]:
         journal.unlink()
         verb = "completed" if committed else "rolled back"
         done.append(f"{verb} the interrupted commit of session {entry['session']!r}")
-    for stage in sorted(p for p in staging.iterdir() if p.is_dir() and not p.name.endswith(".old")):
-        if not _pid_alive(stage):
+    for stage in sorted(p for p in staging.iterdir() if p.is_dir()):
+        # A ``.old`` backup outlives its journal (all handled above) only if a crash cut its deletion short.
+        if stage.name.endswith(".old") or not _pid_alive(stage):
             shutil.rmtree(stage, ignore_errors=True)
             done.append(f"removed the abandoned staging folder {stage.name}")
     with contextlib.suppress(OSError):

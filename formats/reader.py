@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import struct
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
@@ -49,7 +50,7 @@ def _mcap_errors() -> tuple[type[BaseException], ...]:
 class DatasetReader:
     """A dataset opened for reading. The manifest is loaded and checked on open."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | os.PathLike[str]) -> None:
         self.root = Path(path)
         self.manifest: Manifest = load_manifest(self.root)
         check_no_interrupted_commit(self.root)

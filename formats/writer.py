@@ -21,7 +21,15 @@ import numpy as np
 import numpy.typing as npt
 
 from gazelog.clock import ClockModel, identity_clock
-from gazelog.errors import InvalidDataError, ManifestError, NotADatasetError, SessionExistsError, UsageError
+from gazelog.errors import (
+    GazelogError,
+    InvalidDataError,
+    ManifestError,
+    NotADatasetError,
+    SessionExistsError,
+    UnsupportedVersionError,
+    UsageError,
+)
 from gazelog.formats.commit import (
     LOCK,
     STAGING,
@@ -35,11 +43,14 @@ from gazelog.formats.content import file_sha256
 from gazelog.formats.inputs import StreamData, check_metadata, prepare_stream
 from gazelog.formats.kinds import StreamKind
 from gazelog.formats.manifest import (
+    FORMAT_MINOR,
+    FORMAT_VERSION,
     MANIFEST_NAME,
     Manifest,
     SessionInfo,
     consistency_problems,
     load_manifest,
+    save_manifest,
     schema_problems,
 )
 from gazelog.formats.mcap_io import Attachment, CameraIntrinsics, StaticTransform
@@ -52,6 +63,11 @@ REFERENCE_CLOCK = "reference"
 #: MCAP metadata record names gazelog writes itself.
 RESERVED_METADATA_PREFIX = "gazelog."
 SESSION_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
+
+
+def _minor(version: str) -> int:
+    minor = version.split(".", 1)[1] if "." in version else "0"
+    return int(minor) if minor.isdigit() else 0
 
 
 def _version() -> str:
@@ -82,7 +98,16 @@ class DatasetWriter:
         if (self.root / MANIFEST_NAME).exists():
             with dataset_lock(self.root):
                 recover(self.root)
-            self._check_study(load_manifest(self.root))
+            manifest = load_manifest(self.root)
+            if _minor(manifest.format_version) > FORMAT_MINOR:
+                # A newer minor version may carry fields this version would drop on rewrite.
+                raise UnsupportedVersionError(
+                    self.root / MANIFEST_NAME,
+                    found=manifest.format_version,
+                    supported=FORMAT_VERSION,
+                    action="add sessions to",
+                )
+            self._check_study(manifest)
         else:
             if self.root.exists() and (not self.root.is_dir() or any(self.root.iterdir())):
                 raise NotADatasetError(
@@ -353,6 +378,18 @@ class SessionWriter:
         if exc_type is None and self.committed is None:
             self.commit()
 
+    def _remove_new_dataset(self, created: Sequence[Path]) -> None:
+        """Undo the creation of a dataset whose first commit failed (unless another writer committed to it)."""
+        root = self.dataset.root
+        with contextlib.suppress(GazelogError, OSError):
+            if (root / MANIFEST_NAME).exists() and load_manifest(root).sessions:
+                return
+        (root / MANIFEST_NAME).unlink(missing_ok=True)
+        (root / LOCK).unlink(missing_ok=True)
+        for folder in created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+
     def _content(self) -> SessionContent:
         if not self._streams:
             raise InvalidDataError(f"session {self.id!r}", found="no streams", expected="at least one stream")
@@ -384,11 +421,15 @@ class SessionWriter:
             raise UsageError(f"session {self.id!r} is already committed")
         content = self._content()
         root = self.dataset.root
-        created = not root.exists()
+        created = [d for d in (root, *root.parents) if not d.exists()]
         stage = new_stage(root, self.id)
         try:
             info = write_session_files(stage, content, f"gazelog {_version()}")
             with dataset_lock(root):
+                if self.dataset._pending is not None and not (root / MANIFEST_NAME).exists():
+                    # A new dataset gets its (empty) manifest before any file moves, so that a
+                    # crash during this first commit leaves a dataset that recover() can repair.
+                    save_manifest(root, self.dataset._pending)
                 old = next((s for s in self.dataset.manifest().sessions if s.id == self.id), None)
                 units = session_units(self.id, info.files) | (session_units(self.id, old.files) if old else set())
                 commit_units(
@@ -403,8 +444,5 @@ class SessionWriter:
         finally:
             discard_stage(root, stage)
             if created and self.committed is None:
-                # The dataset did not exist before this failed first commit: leave no trace.
-                (root / LOCK).unlink(missing_ok=True)
-                with contextlib.suppress(OSError):
-                    root.rmdir()
+                self._remove_new_dataset(created)
         return info

@@ -33,12 +33,14 @@ class NotADatasetError(GazelogError):
 class UnsupportedVersionError(GazelogError):
     """The dataset was written in a format version this gazelog cannot read."""
 
-    def __init__(self, path: str | Path, *, found: str, supported: str) -> None:
+    def __init__(self, path: str | Path, *, found: str, supported: str, action: str = "read") -> None:
         self.found = found
         self.supported = supported
+        self.action = action
+        what = f"major version {supported}" if action == "read" else f"version {supported}"
         super().__init__(
             f"format version {found} is newer than this gazelog supports "
-            f"(expected major version {supported}); upgrade gazelog to read it",
+            f"(expected {what}); upgrade gazelog to {action} it",
             path=path,
         )
 

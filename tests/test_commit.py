@@ -63,6 +63,8 @@ from gazelog.synthetic import START_NS, write_synthetic_session
 from gazelog.timebase import NS_PER_S
 
 root, mode, k = Path(sys.argv[1]), sys.argv[2], int(sys.argv[3])
+first_commit = sys.argv[4] == "first"
+study = {"id": sys.argv[5], "name": sys.argv[6]}
 """
 
 CHILD_MAIN = """
@@ -85,22 +87,35 @@ elif mode == "moves":
             os._exit(9)
         return out
     pathlib.Path.rename = rename
+elif mode == "delete-backup":
+    import shutil
+    real_rmtree = shutil.rmtree
+    def rmtree(path, *args, **kwargs):
+        if str(path).endswith(".old"):
+            os._exit(9)
+        return real_rmtree(path, *args, **kwargs)
+    shutil.rmtree = rmtree
 else:
     raise SystemExit(f"unknown mode {mode}")
 
-with DatasetWriter(root) as w, w.session("s01", participants=["p1", "p2"], overwrite=True) as sw:
+writer = DatasetWriter(root, study=study) if first_commit else DatasetWriter(root)
+with writer as w, w.session("s01", participants=["p1", "p2"], overwrite=not first_commit) as sw:
     fill_new(sw)
 print("the commit returned: no crash happened")
 sys.exit(0)
 """
 
 
-def crash_child(tmp_path: Path, root: Path, mode: str, k: int = 0) -> subprocess.CompletedProcess[str]:
+def crash_child(tmp_path: Path, root: Path, mode: str, k: int = 0, *, first: bool = False
+                ) -> subprocess.CompletedProcess[str]:
+    """Run a child that commits the new s01 into ``root`` (creating the dataset if ``first``) and
+    crashes with exit code 9 at the point ``mode`` (and ``k``) name."""
     script = tmp_path / "crash_child.py"
     source = CHILD_PRELUDE + "\n\n" + textwrap.dedent(inspect.getsource(fill_new)) + CHILD_MAIN
     script.write_text(source, encoding="utf-8")
-    return subprocess.run([sys.executable, str(script), str(root), mode, str(k)],
-                          capture_output=True, text=True, timeout=120, check=False)
+    args = [str(root), mode, str(k), "first" if first else "overwrite", STUDY["id"], STUDY["name"]]
+    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120,
+                          check=False)
 
 
 def write_old(root: Path) -> None:
@@ -159,7 +174,8 @@ def assert_needs_recovery(root: Path, journal: Path) -> None:
     report = validate_dataset(root)
     assert not report.ok
     rel = journal.relative_to(root).as_posix()
-    assert rel.startswith(f"{STAGING}/") and rel.endswith(".journal.json")
+    assert rel.startswith(f"{STAGING}/")
+    assert rel.endswith(".journal.json")
     hits = [p for p in report.errors if p.file == rel]
     assert len(hits) == 1
     assert "gazelog recover" in hits[0].message
@@ -210,7 +226,7 @@ CRASHES = [
 
 
 @pytest.mark.parametrize(("mode", "k", "verb"), CRASHES)
-def test_crash_then_gazelog_recover(root: Path, tmp_path: Path, new_reference: Path,
+def test_crash_then_gazelog_recover(root: Path, tmp_path: Path, *, new_reference: Path,
                                     capsys: pytest.CaptureFixture[str], mode: str, k: int, verb: str) -> None:
     before = snapshot(root)
     old_pose = pose_table(root)
@@ -227,6 +243,9 @@ def test_crash_then_gazelog_recover(root: Path, tmp_path: Path, new_reference: P
         backup = journal.with_name(journal.name.removesuffix(".journal.json") + ".old")
         aside = [u for u in entry["units"] if (backup / u).exists()]
         assert len(aside) == min(k, 1 + len(OLD_KINDS))
+        mcap = "sessions/s01/session.mcap"
+        if k > len(aside):  # the new session folder was moved in already
+            assert snapshot(root)[mcap] != before[mcap]
     assert_needs_recovery(root, journal)
 
     out = run_recover(root, capsys)
@@ -258,6 +277,38 @@ def test_opening_a_writer_recovers(root: Path, tmp_path: Path, new_reference: Pa
         assert_old_data(root, before, old_pose, old_shas)
     else:
         assert_new_data(root, new_reference, entry, old_pose)
+
+
+def test_crash_during_the_first_commit_can_be_recovered(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    root = tmp_path / "fresh"
+    child = crash_child(tmp_path, root, "before-manifest", first=True)
+    assert child.returncode == 9, child.stdout + child.stderr
+    # The new dataset's empty manifest is written before any file moves, so recovery can run.
+    assert json.loads((root / "gazelog.json").read_text())["sessions"] == []
+    assert len(sorted((root / STAGING).glob("*.journal.json"))) == 1
+    assert "rolled back" in run_recover(root, capsys)
+    with DatasetWriter(root, study=STUDY) as w, w.session("s01", participants=PARTICIPANTS) as sw:
+        write_synthetic_session(sw, duration_s=2, seed=1, video=False)
+    assert validate_dataset(root).problems == []
+
+
+def test_crash_while_deleting_the_backup(root: Path, tmp_path: Path, new_reference: Path) -> None:
+    """The commit is complete and its journal gone; only the ``.old`` backup is left behind."""
+    child = crash_child(tmp_path, root, "delete-backup")
+    assert child.returncode == 9, child.stdout + child.stderr
+    assert list((root / STAGING).glob("*.journal.json")) == []
+    (backup,) = (root / STAGING).glob("*.old")
+    assert (backup / "sessions/s01/session.mcap").is_file()
+    assert stream_digests(root) == stream_digests(new_reference)
+    report = validate_dataset(root)
+    assert report.ok
+    assert [(p.severity, p.file) for p in report.problems] == [("warning", STAGING)]
+
+    DatasetWriter(root).close()  # the warning says a writer removes it
+
+    assert not (root / STAGING).exists()
+    assert validate_dataset(root).problems == []
+    assert stream_digests(root) == stream_digests(new_reference)
 
 
 # -- abandoned staging folders --------------------------------------------------------------

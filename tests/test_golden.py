@@ -29,11 +29,10 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
-from gazelog.formats.kinds import ColumnType, kind_spec
-from gazelog.formats.validate import validate_dataset
 
 import gazelog
-from gazelog.errors import InvalidDataError
+from gazelog.formats.kinds import ColumnType, kind_spec
+from gazelog.formats.validate import validate_dataset
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 DATASET = GOLDEN / "dataset"

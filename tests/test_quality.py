@@ -9,8 +9,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import gazelog.formats
 import pytest
+
+import gazelog.formats
 
 ROOT = Path(__file__).resolve().parents[1]
 

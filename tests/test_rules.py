@@ -98,6 +98,32 @@ def test_newer_minor_version_with_unknown_fields_loads(ds: Path) -> None:
     assert after.equals(before)
 
 
+def test_writer_refuses_to_extend_a_newer_minor_version(ds: Path) -> None:
+    """A writer would drop the newer version's fields it does not know when it rewrites the manifest."""
+    _with_extra_fields(ds, "1.7")
+    before = (ds / "gazelog.json").read_bytes()
+    with pytest.raises(UnsupportedVersionError, match=r"format version 1\.7 is newer .* add sessions to it") as info:
+        DatasetWriter(ds)
+    assert info.value.action == "add sessions to"
+    assert (ds / "gazelog.json").read_bytes() == before
+
+
+def test_failed_first_commit_removes_the_folders_it_created(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from gazelog.formats import commit
+
+    def boom(*args: Any, **kwargs: Any) -> None:
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(commit, "save_manifest", boom)
+    root = tmp_path / "a" / "b" / "ds"
+    with DatasetWriter(root, study=STUDY) as w:
+        sw = w.session("s01", participants=["p1"])
+        build_stream(StreamKind.POSE, 20, 1, stream_id="p1/head", start_ns=START_NS).add_to(sw)
+        with pytest.raises(RuntimeError, match="boom"):
+            sw.commit()
+    assert not (tmp_path / "a").exists()
+
+
 def test_unknown_fields_in_the_current_version_are_errors(ds: Path) -> None:
     _with_extra_fields(ds, "1.0")
     with pytest.raises(ManifestError, match=r"at /sessions/0: .*'recorded_by' was unexpected") as info:
@@ -115,7 +141,7 @@ def test_unknown_stream_field_in_the_current_version_names_the_stream(ds: Path) 
 
 def test_newer_major_version_is_unsupported(ds: Path) -> None:
     _with_extra_fields(ds, "2.0", in_session=False, in_stream=False)
-    with pytest.raises(UnsupportedVersionError, match="format version 2.0 is newer") as info:
+    with pytest.raises(UnsupportedVersionError, match=r"format version 2\.0 is newer") as info:
         gazelog.open_dataset(ds)
     assert (info.value.found, info.value.supported) == ("2.0", "1")
 
@@ -263,7 +289,7 @@ def test_time_after_2038_raises_naming_the_index(tmp_path: Path) -> None:
 
 
 def test_last_representable_time_round_trips(tmp_path: Path) -> None:
-    root, w, sw = new_session(tmp_path)
+    root, _, sw = new_session(tmp_path)
     t = LAST_NS - np.arange(4, -1, -1, dtype=np.int64) * 10_000_000
     sw.add_stream("pose", "p1/head", t, _pose_cols(5), device="d", clock="reference", rate_hz=100.0)
     cols = build_stream(StreamKind.GAZE, 5, 1, start_ns=0).columns
@@ -287,12 +313,13 @@ def test_last_representable_time_round_trips(tmp_path: Path) -> None:
 def test_nominal_rate_within_five_percent(tmp_path: Path, nominal: float, ok: bool) -> None:
     _, _, sw = new_session(tmp_path)
     t = sample_times(100, 100.0, START_NS)
-    add = lambda: sw.add_stream("pose", "p1/head", t, _pose_cols(100), device="d", clock="reference",  # noqa: E731
-                                rate_hz=nominal)
+    def add() -> Any:
+        return sw.add_stream("pose", "p1/head", t, _pose_cols(100), device="d", clock="reference", rate_hz=nominal)
+
     if ok:
         assert add().measured_rate_hz == pytest.approx(100.0)
     else:
-        with pytest.raises(InvalidDataError, match=rf"rate_hz: found a measured rate of 100.000 Hz, .*{nominal:g} Hz"):
+        with pytest.raises(InvalidDataError, match=rf"rate_hz: found a measured rate of 100\.000 Hz, .*{nominal:g} Hz"):
             add()
 
 
@@ -500,9 +527,9 @@ def _digest(t_ns: list[int], lists: list[list[tuple[float, ...]]], *, canonical:
 
 def test_joint_state_content_digest_follows_the_definition(tmp_path: Path) -> None:
     t = [START_NS, START_NS + 20_000_000, START_NS + 40_000_000]
-    position = [(0.1, -0.2), (ODD_NAN, 1.5), (2.0, 3.25)]
-    velocity = [(0.0, 0.0), (-1.0, 1e-300), (float("nan"), 7.0)]
-    effort = [(), (1.0, 2.0), ()]
+    position: list[tuple[float, ...]] = [(0.1, -0.2), (ODD_NAN, 1.5), (2.0, 3.25)]
+    velocity: list[tuple[float, ...]] = [(0.0, 0.0), (-1.0, 1e-300), (float("nan"), 7.0)]
+    effort: list[tuple[float, ...]] = [(), (1.0, 2.0), ()]
     root, _, sw = new_session(tmp_path)
     sw.add_stream("joint_state", "robot/joints", np.array(t), {"position_rad": position, "velocity_rad_s": velocity,
                   "effort_nm": effort}, device="robot", clock="reference", joints=("shoulder", "elbow"))

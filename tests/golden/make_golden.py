@@ -48,10 +48,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from gazelog.formats.mcap_io import CameraIntrinsics
-from gazelog.formats.writer import LOCK, DatasetWriter
 
 from gazelog.clock import ClockModel, ClockSegment, identity_clock
+from gazelog.formats.mcap_io import CameraIntrinsics
+from gazelog.formats.writer import LOCK, DatasetWriter
 
 HERE = Path(__file__).resolve().parent
 DATASET = HERE / "dataset"
