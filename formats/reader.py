@@ -125,12 +125,14 @@ class DatasetReader:
         start_ns: int | None = None,
         stop_ns: int | None = None,
         filters: Any = None,
-        output: Literal["pandas", "arrow"] = "pandas",
+        output: Literal["pandas", "arrow", "batches"] = "pandas",
     ) -> Any:
         """One kind's table over the chosen sessions, reading only the columns asked for.
 
         ``filters`` is a pyarrow expression or a list of ``(column, op, value)`` tuples;
         ``streams`` and the half-open window ``[start_ns, stop_ns)`` are added to it.
+        ``output`` is a pandas DataFrame, a pyarrow Table, or ``"batches"``: an iterator of
+        pyarrow RecordBatches read as it is consumed (bounded memory for long recordings).
         """
         spec = kind_spec(kind)
         files = self._table_files(spec.kind.value, sessions)
@@ -140,23 +142,40 @@ class DatasetReader:
             if unknown:
                 raise NotFoundError(f"column of table {spec.kind.value!r}", unknown[0], available=schema.names)
         expr = _filter_expression(filters, streams, start_ns, stop_ns)
+        if output == "batches":
+            return self._batches(spec.kind.value, files, schema, columns, expr)
         if not files:
             table = schema.empty_table()
             table = table.select(list(columns)) if columns is not None else table
         else:
             base = self.root / "tables" / spec.kind.value
             try:
-                ds = pads.dataset(
-                    [str(p) for p in files],
-                    schema=schema,
-                    format="parquet",
-                    partitioning=pads.partitioning(pa.schema([(SESSION_COLUMN, pa.string())]), flavor="hive"),
-                    partition_base_dir=str(base),
-                )
+                ds = self._parquet_dataset(base, files, schema)
                 table = ds.to_table(columns=list(columns) if columns is not None else None, filter=expr)
             except (pa.ArrowInvalid, OSError) as exc:
                 raise self._corrupt_table(files, exc) from None
         return table.to_pandas() if output == "pandas" else table
+
+    @staticmethod
+    def _parquet_dataset(base: Path, files: Sequence[Path], schema: pa.Schema) -> Any:
+        return pads.dataset(
+            [str(p) for p in files],
+            schema=schema,
+            format="parquet",
+            partitioning=pads.partitioning(pa.schema([(SESSION_COLUMN, pa.string())]), flavor="hive"),
+            partition_base_dir=str(base),
+        )
+
+    def _batches(
+        self, kind: str, files: Sequence[Path], schema: pa.Schema, columns: Sequence[str] | None, expr: Any
+    ) -> Iterator[pa.RecordBatch]:
+        if not files:
+            return
+        try:
+            ds = self._parquet_dataset(self.root / "tables" / kind, files, schema)
+            yield from ds.to_batches(columns=list(columns) if columns is not None else None, filter=expr)
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise self._corrupt_table(files, exc) from None
 
     def _corrupt_table(self, files: Iterable[Path], exc: Exception) -> Exception:
         for p in files:

@@ -172,6 +172,16 @@ def test_table_projection_returns_only_those_columns(ds: gazelog.Dataset, hand: 
     assert arrow.column_names == ["session", "stream"]
 
 
+def test_table_batches_are_the_arrow_table_read_lazily(ds: gazelog.Dataset, hand: dict[str, Any]) -> None:
+    pose = hand["p1/head"]
+    batches = ds.table("pose", columns=["t", "x_m"], sessions=["h01"], streams=["p1/head"], output="batches")
+    assert not isinstance(batches, list | pa.Table)
+    table = pa.Table.from_batches(list(batches))
+    assert table.column_names == ["t", "x_m"]
+    assert table.column("x_m").to_pylist() == pose.columns["x_m"].tolist()
+    assert sum(b.num_rows for b in ds.table("pose", streams=["nobody"], output="batches")) == 0
+
+
 def test_table_dtypes(ds: gazelog.Dataset) -> None:
     df = ds.table("gaze")
     assert str(df["t"].dtype) == "datetime64[ns, UTC]"
