@@ -124,11 +124,13 @@ def build_dataset(root: Path, duration_s: float, seed: int = 0) -> tuple[Timing,
     w0 = time.perf_counter()
     out = subprocess.run(
         [sys.executable, __file__, "write-dataset", str(root), repr(duration_s), str(seed)],
-        check=True,
+        check=False,
         capture_output=True,
         text=True,
     )
     wall = time.perf_counter() - w0
+    if out.returncode != 0:
+        raise RuntimeError(f"writing the dataset failed (exit {out.returncode}):\n{out.stderr}")
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     return Timing(wall, cpu), json.loads(out.stdout.strip().splitlines()[-1])

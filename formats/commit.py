@@ -89,6 +89,9 @@ def commit_units(
     try:
         current = load_manifest(root) if (root / MANIFEST_NAME).exists() else None
         manifest = update(current)
+        for path in sorted(stage.rglob("*")):
+            if path.is_file():
+                fsync_file(path)
         for rel in units:
             if (root / rel).exists():
                 (backup / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -99,7 +102,11 @@ def commit_units(
                 (root / rel).parent.mkdir(parents=True, exist_ok=True)
                 (stage / rel).rename(root / rel)
                 moved_new.append(rel)
+        for folder in {(root / rel).parent for rel in units} | {backup}:
+            if folder.is_dir():
+                fsync_dir(folder)
         save_manifest(root, manifest)
+        fsync_dir(root)
     except BaseException:
         for rel in reversed(moved_new):
             shutil.rmtree(root / rel, ignore_errors=True)
@@ -153,6 +160,13 @@ def recover(root: Path) -> list[str]:
         listed = {f["path"] for s in (manifest.sessions if manifest else ()) for f in s.files}
         for rel in entry["units"]:
             if committed:
+                # The manifest lists the new files: finish any move the crash cut short. (It is
+                # replaced only after every move, but an overwrite with byte-identical files
+                # matches the journal before that.)
+                if (stage / rel).exists():
+                    shutil.rmtree(root / rel, ignore_errors=True)
+                    (root / rel).parent.mkdir(parents=True, exist_ok=True)
+                    (stage / rel).rename(root / rel)
                 continue
             if (backup / rel).exists():
                 shutil.rmtree(root / rel, ignore_errors=True)
@@ -171,8 +185,12 @@ def recover(root: Path) -> list[str]:
         if stage.name.endswith(".old") or not _pid_alive(stage):
             shutil.rmtree(stage, ignore_errors=True)
             done.append(f"removed the abandoned staging folder {stage.name}")
+    for tmp in staging.glob(".*.tmp"):
+        # A journal or manifest temporary that a crash left before its rename.
+        tmp.unlink(missing_ok=True)
     with contextlib.suppress(OSError):
         staging.rmdir()
+    fsync_dir(root)
     return done
 
 
@@ -182,19 +200,44 @@ def pending_journals(root: Path) -> list[Path]:
     return sorted(staging.glob("*.journal.json")) if staging.is_dir() else []
 
 
-def check_no_interrupted_commit(root: Path) -> None:
-    """Raise if a crash interrupted a commit. Waits for a commit in progress (shared lock)."""
+@contextlib.contextmanager
+def shared_lock(root: Path) -> Iterator[None]:
+    """A shared lock on the dataset: waits for a commit in progress, keeps commits out while held.
+    A dataset without a lock file (read-only copies) has had no writer to wait for."""
     lock = root / LOCK
     if not lock.exists():
+        yield
         return
     with open(lock, "rb") as f:
         fcntl.flock(f.fileno(), fcntl.LOCK_SH)
         try:
-            journals = pending_journals(root)
+            yield
         finally:
             fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
+
+def load_committed_manifest(root: Path) -> Manifest:
+    """The manifest as of the last finished commit; raise if a crash interrupted one."""
+    with shared_lock(root):
+        manifest = load_manifest(root)
+        journals = pending_journals(root)
     if journals:
         raise InterruptedWriteError(
             f"a crash interrupted a commit ({journals[0].name}); run 'gazelog recover {root}' to finish or undo it",
             path=root,
         )
+    return manifest
+
+
+def fsync_file(path: Path) -> None:
+    with open(path, "rb") as f:
+        os.fsync(f.fileno())
+
+
+def fsync_dir(path: Path) -> None:
+    """Make renames in a folder durable (power loss, not only a crashed process)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

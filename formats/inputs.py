@@ -137,8 +137,12 @@ def prepare_stream(
     where = f"stream {stream_id!r}"
     if not isinstance(stream_id, str) or not STREAM_ID.match(stream_id) or len(stream_id) > STREAM_ID_MAX:
         raise InvalidDataError("stream id", found=repr(stream_id), expected=f"a name matching {STREAM_ID.pattern}")
-    if not FRAME_ID.match(frame_id):
-        raise InvalidDataError(f"{where} frame_id", found=repr(frame_id), expected=f"matching {FRAME_ID.pattern}")
+    if not FRAME_ID.match(frame_id) or (child_frame_id is not None and not FRAME_ID.match(child_frame_id)):
+        raise InvalidDataError(
+            f"{where} frame ids",
+            found=f"frame {frame_id!r}, child {child_frame_id!r}",
+            expected=f"matching {FRAME_ID.pattern}",
+        )
     if not device:
         raise InvalidDataError(f"{where} device", found=repr(device), expected="the name of the recording device")
     if rate_hz is not None and not rate_hz > 0:

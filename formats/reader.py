@@ -17,9 +17,9 @@ import pyarrow.parquet as pq
 from gazelog.errors import CorruptFileError, MissingFileError, NotFoundError, UsageError
 from gazelog.formats.cdr import CdrReader
 from gazelog.formats.codecs import StreamCodec
-from gazelog.formats.commit import check_no_interrupted_commit
+from gazelog.formats.commit import load_committed_manifest
 from gazelog.formats.kinds import SESSION_COLUMN, STREAM_COLUMN, TIME_COLUMN, StreamKind, kind_spec
-from gazelog.formats.manifest import Manifest, SessionInfo, StreamInfo, load_manifest
+from gazelog.formats.manifest import Manifest, SessionInfo, StreamInfo
 from gazelog.formats.mcap_io import image_topic
 
 
@@ -52,8 +52,7 @@ class DatasetReader:
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.root = Path(path)
-        self.manifest: Manifest = load_manifest(self.root)
-        check_no_interrupted_commit(self.root)
+        self.manifest: Manifest = load_committed_manifest(self.root)
         #: Open MCAP readers by path, with the (size, mtime) they were opened at: parsing the
         #: summary of a long session costs tens of ms, so it is read once, not per query.
         self._mcap: dict[Path, tuple[Any, Any, tuple[int, int]]] = {}

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import struct
+import zlib
 from collections import defaultdict
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -15,7 +17,7 @@ import pyarrow.parquet as pq
 
 from gazelog.errors import GazelogError
 from gazelog.formats.codecs import StreamCodec
-from gazelog.formats.commit import STAGING, pending_journals
+from gazelog.formats.commit import STAGING, pending_journals, shared_lock
 from gazelog.formats.content import content_digest, file_sha256
 from gazelog.formats.inputs import RATE_TOLERANCE
 from gazelog.formats.kinds import STREAM_COLUMN, kind_spec
@@ -74,15 +76,20 @@ def validate_dataset(path: str | Path) -> ValidationReport:
     """Run every check; never raises for a problem in the dataset, reports it instead."""
     root = Path(path)
     report = ValidationReport(str(root))
-    try:
-        manifest = load_manifest(root)
-    except GazelogError as exc:
-        report.error(MANIFEST_NAME, "manifest", str(exc))
+    if not root.is_dir():
+        report.error(str(root), "dataset", "not a folder")
         return report
-    report.checked["manifest"] = 1
-    for session in manifest.sessions:
-        _check_session(root, manifest, session, report)
-    _check_strays(root, manifest, report)
+    # Under a shared lock: a commit in progress finishes first and none starts meanwhile.
+    with shared_lock(root):
+        try:
+            manifest = load_manifest(root)
+        except GazelogError as exc:
+            report.error(MANIFEST_NAME, "manifest", str(exc))
+            return report
+        report.checked["manifest"] = 1
+        for session in manifest.sessions:
+            _check_session(root, manifest, session, report)
+        _check_strays(root, manifest, report)
     return report
 
 
@@ -115,11 +122,13 @@ def _check_session(root: Path, manifest: Manifest, s: SessionInfo, report: Valid
     for st in s.streams:
         _check_stream_rules(s, st, report)
     if s.mcap in intact:
+        _check_mcap_crcs(root, s.mcap, report)
         _check_mcap(root, s, report)
     for f in s.files:
         if f["role"] == "table" and f["path"] in intact:
             _check_table(root, s, f, report)
         if f["role"] == "video_mcap" and f["path"] in intact:
+            _check_mcap_crcs(root, f["path"], report)
             _check_video(root, s, f, report)
 
 
@@ -322,3 +331,40 @@ def _schema_mismatch(actual: pa.Schema, expected: pa.Schema) -> str:
         ):
             return f"column {a.name!r} has type {a.type}, expected {e.type}"
     return ""
+
+
+def _check_mcap_crcs(root: Path, rel: str, report: ValidationReport) -> None:
+    """The data-section and summary CRCs (chunk CRCs are checked as the chunks are read)."""
+    path = root / rel
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        if size < 8 + 37 + 8:
+            report.error(rel, "mcap", f"{size} bytes is too short for an MCAP file")
+            return
+        f.seek(size - 8 - 29)
+        footer = f.read(29)
+        opcode, length, summary_start, _offsets_start, summary_crc = struct.unpack("<BQQQI", footer)
+        if opcode != 0x02 or length != 20 or summary_start > size:
+            report.error(rel, "footer", "no MCAP footer before the end magic (truncated file?)")
+            return
+        if summary_crc:
+            f.seek(summary_start)
+            summary = f.read(size - 8 - 4 - summary_start)
+            if zlib.crc32(summary) != summary_crc:
+                report.error(rel, "summary", "summary CRC does not match the footer's")
+        # The data section ends with a DataEnd record (13 bytes) just before the summary.
+        f.seek(summary_start - 13)
+        data_end = f.read(13)
+        op, n, data_crc = struct.unpack("<BQI", data_end)
+        if op != 0x0F or n != 4:
+            report.error(rel, "data end", "no DataEnd record before the summary")
+            return
+        if data_crc:
+            f.seek(0)
+            crc, left = 0, summary_start - 13
+            while left:
+                block = f.read(min(left, 1 << 20))
+                crc = zlib.crc32(block, crc)
+                left -= len(block)
+            if crc != data_crc:
+                report.error(rel, "data section", "data-section CRC does not match the DataEnd record's")

@@ -10,6 +10,7 @@ process, e.g. ``gazelog convert study --jobs N``) stage in parallel and take tur
 from __future__ import annotations
 
 import contextlib
+import json
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import replace
@@ -65,6 +66,11 @@ RESERVED_METADATA_PREFIX = "gazelog."
 SESSION_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
 
 
+def _foreign_entries(root: Path) -> list[str]:
+    """What a folder holds besides a gazelog writer's own lock and staging folder."""
+    return sorted(p.name for p in root.iterdir() if p.name not in (LOCK, STAGING))
+
+
 def _minor(version: str) -> int:
     minor = version.split(".", 1)[1] if "." in version else "0"
     return int(minor) if minor.isdigit() else 0
@@ -109,18 +115,26 @@ class DatasetWriter:
                 )
             self._check_study(manifest)
         else:
-            if self.root.exists() and (not self.root.is_dir() or any(self.root.iterdir())):
+            if self.root.exists() and (not self.root.is_dir() or _foreign_entries(self.root)):
                 raise NotADatasetError(
                     "exists and is not an empty folder or a gazelog dataset; refusing to write into it", path=self.root
                 )
+            if self.root.exists():
+                # Only what a writer whose first session never committed left behind: clean it.
+                with dataset_lock(self.root):
+                    recover(self.root)
             if self._study is None or "id" not in self._study or "name" not in self._study:
                 raise UsageError("a new dataset needs study metadata with at least 'id' and 'name'", path=self.root)
+            check_metadata("study", {k: v for k, v in self._study.items() if k != "metadata"})
+            check_metadata("study metadata", self._study.get("metadata", {}))
             self._pending = Manifest(
                 study=self._study, participants=(), sessions=(), created_by=f"gazelog {_version()}"
             )
         self.participants = [
             {"id": p, "metadata": {}} if isinstance(p, str) else {"metadata": {}, **dict(p)} for p in participants
         ]
+        for p in self.participants:
+            check_metadata(f"participant {p.get('id')!r} metadata", p["metadata"])
         self._closed = False
 
     def _check_study(self, manifest: Manifest) -> None:
@@ -189,6 +203,15 @@ class DatasetWriter:
         sessions = (*(s for s in current.sessions if s.id != info.id), info)
         manifest = replace(current, sessions=sessions, participants=current.participants + tuple(extra))
         data = manifest.to_json()
+        try:
+            json.dumps(data, allow_nan=False)
+        except ValueError:
+            raise ManifestError(
+                self.root / MANIFEST_NAME,
+                pointer="/",
+                found="NaN or infinity",
+                expected="finite numbers (JSON has no NaN)",
+            ) from None
         problems = schema_problems(data) or consistency_problems(data)
         if problems:
             pointer, found, expected = problems[0]
@@ -225,6 +248,9 @@ class SessionWriter:
             if not isinstance(p, str) or not SESSION_ID.match(p):
                 raise InvalidDataError("participant id", found=repr(p), expected="letters, digits, '_', '.', '-'")
         check_metadata(f"session {session_id!r} metadata", metadata)
+        # Options are recorded as given when they are JSON scalars, as text otherwise.
+        options = {k: v if v is None or isinstance(v, str | bool | int | float) else str(v) for k, v in options.items()}
+        check_metadata(f"session {session_id!r} options", options)
         self.dataset = dataset
         self.id = session_id
         self.participants = participants
@@ -422,6 +448,7 @@ class SessionWriter:
         content = self._content()
         root = self.dataset.root
         created = [d for d in (root, *root.parents) if not d.exists()]
+        new_dataset = not (root / MANIFEST_NAME).exists()
         stage = new_stage(root, self.id)
         try:
             info = write_session_files(stage, content, f"gazelog {_version()}")
@@ -443,6 +470,6 @@ class SessionWriter:
             self.committed = info
         finally:
             discard_stage(root, stage)
-            if created and self.committed is None:
+            if new_dataset and self.committed is None:
                 self._remove_new_dataset(created)
         return info

@@ -420,3 +420,62 @@ def test_rollback_removes_a_new_kind_folder(root: Path, monkeypatch: pytest.Monk
     report = validate_dataset(root)
     assert report.ok
     assert report.problems == []
+
+
+IDENTICAL_CHILD = """
+import os
+import pathlib
+import sys
+
+from gazelog.formats.writer import DatasetWriter
+from gazelog.synthetic import write_synthetic_session
+
+root, k = pathlib.Path(sys.argv[1]), int(sys.argv[2])
+real_rename = pathlib.Path.rename
+calls = [0]
+
+
+def rename(self, target):
+    out = real_rename(self, target)
+    calls[0] += 1
+    if calls[0] == k:
+        os._exit(9)
+    return out
+
+
+pathlib.Path.rename = rename
+with DatasetWriter(root) as w, w.session("s01", participants=["p1", "p2"], overwrite=True) as sw:
+    write_synthetic_session(sw, duration_s=2, seed=1, video=False)
+"""
+
+
+@pytest.mark.parametrize("k", [1, 6, 7, 11])
+def test_crash_rewriting_identical_files_loses_nothing(tmp_path: Path, k: int,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """Rewriting a session with byte-identical files makes the old manifest match the journal
+    before the moves are done; recovery must then finish the moves, not delete the backup."""
+    root = tmp_path / "ds"
+    write_old(root)
+    before = read_manifest(root)["sessions"][0]["files"]
+    script = tmp_path / "identical_child.py"
+    script.write_text(IDENTICAL_CHILD, encoding="utf-8")
+    child = subprocess.run([sys.executable, str(script), str(root), str(k)], capture_output=True, text=True,
+                           timeout=120, check=False)
+    assert child.returncode == 9, child.stdout + child.stderr
+    assert main(["recover", str(root)]) == 0
+    assert "completed" in capsys.readouterr().out
+    assert validate_dataset(root).problems == []
+    assert read_manifest(root)["sessions"][0]["files"] == before
+    assert not (root / STAGING).exists()
+
+
+def test_folder_left_by_a_first_session_that_never_committed_is_reusable(tmp_path: Path) -> None:
+    root = tmp_path / "ds"
+    stale = root / STAGING / "s01-deadbeef0000"
+    (stale / "sessions").mkdir(parents=True)
+    (stale / "writer.pid").write_text("999999999", encoding="ascii")  # no such process
+    (root / ".gazelog.lock").write_bytes(b"")
+    with DatasetWriter(root, study=STUDY) as w, w.session("s01", participants=PARTICIPANTS) as sw:
+        write_synthetic_session(sw, duration_s=2, seed=1, video=False)
+    assert not stale.exists()
+    assert validate_dataset(root).problems == []

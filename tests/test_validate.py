@@ -70,8 +70,9 @@ def test_flipped_byte_in_session_mcap(dataset_copy: Path) -> None:
     report = validate_dataset(dataset_copy)
     errors = errors_by_file(report)
     assert list(errors) == [SESSION_MCAP]
-    (message,) = errors[SESSION_MCAP]
-    assert message.startswith("corrupt or truncated MCAP")
+    messages = errors[SESSION_MCAP]
+    assert any("data-section CRC does not match" in m for m in messages), messages
+    (message,) = [m for m in messages if m.startswith("corrupt or truncated MCAP")]
     assert re.search(r"crc validation failed|decompress|zstd", message, re.IGNORECASE), message
 
 
@@ -87,7 +88,8 @@ def test_truncated_session_mcap(dataset_copy: Path) -> None:
     refresh_file_entry(dataset_copy, SESSION_MCAP)
     errors = errors_by_file(validate_dataset(dataset_copy))
     assert list(errors) == [SESSION_MCAP]
-    assert errors[SESSION_MCAP][0].startswith("corrupt or truncated MCAP")
+    assert any(m.startswith("no MCAP footer") for m in errors[SESSION_MCAP]), errors
+    assert any(m.startswith("corrupt or truncated MCAP") for m in errors[SESSION_MCAP]), errors
 
 
 def _rewrite_table(root: Path, rel: str, change: Any) -> None:
@@ -180,8 +182,9 @@ def test_flipped_byte_in_video_mcap(dataset_copy: Path) -> None:
     refresh_file_entry(dataset_copy, VIDEO)
     errors = errors_by_file(validate_dataset(dataset_copy))
     assert list(errors) == [VIDEO]
-    assert errors[VIDEO][0].startswith("corrupt or truncated video MCAP")
-    assert "crc validation failed" in errors[VIDEO][0].lower()
+    assert any("data-section CRC does not match" in m for m in errors[VIDEO]), errors
+    (message,) = [m for m in errors[VIDEO] if m.startswith("corrupt or truncated video MCAP")]
+    assert "crc validation failed" in message.lower()
 
 
 def test_stray_file_is_only_a_warning(dataset_copy: Path) -> None:
