@@ -555,3 +555,31 @@ def test_info_to_a_pipe_does_not_truncate_stream_ids(base: Path, capsys: pytest.
     assert LONG_DEVICE in row
     assert "joint_state" in row
     assert "p1/notes" in out
+
+
+def test_summary_crc_mismatch_is_reported(ds: Path) -> None:
+    path = ds / SESSION_MCAP
+    data = bytearray(path.read_bytes())
+    summary_start = struct.unpack_from("<Q", data, len(data) - 8 - 20)[0]
+    data[summary_start + 20] ^= 0x01  # a byte inside the first summary record
+    path.write_bytes(bytes(data))
+    refresh_file_entry(ds, SESSION_MCAP)
+    messages = errors_for(validate_dataset(ds), SESSION_MCAP)
+    assert "summary CRC does not match the footer's" in messages
+
+
+def test_non_finite_numbers_never_reach_the_manifest(tmp_path: Path) -> None:
+    with pytest.raises(InvalidDataError, match=r"study metadata\['gain'\]: found nan"):
+        DatasetWriter(tmp_path / "a", study={**STUDY, "metadata": {"gain": math.nan}})
+    with pytest.raises(InvalidDataError, match=r"participant 'p1' metadata\['age'\]: found inf"):
+        DatasetWriter(tmp_path / "b", study=STUDY, participants=[{"id": "p1", "metadata": {"age": math.inf}}])
+    with DatasetWriter(tmp_path / "c", study=STUDY) as w:
+        with pytest.raises(InvalidDataError, match=r"options\['threshold'\]: found nan"):
+            w.session("s01", options={"threshold": math.nan})
+        sw = w.session("s02", options={"source": tmp_path / "raw", "jobs": 2})
+        build_stream(StreamKind.POSE, 20, 1, stream_id="p1/head", start_ns=START_NS).add_to(sw)
+        sw.commit()
+    options = gazelog.open_dataset(tmp_path / "c").session("s02").provenance["options"]
+    assert options == {"source": str(tmp_path / "raw"), "jobs": 2}
+    for name in "ab":
+        assert not (tmp_path / name).exists()
