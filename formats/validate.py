@@ -200,7 +200,10 @@ def _check_mcap_stream(reader: Any, s: SessionInfo, st: StreamInfo, report: Vali
     times: list[int] = []
     first = True
     late_publish = False
-    for schema, channel, msg in reader.iter_messages(topics=[st.topic]):
+    # File order, then a stable sort by log time: the same order as log_time_order=True (ties
+    # keep file order) without the reader's ordering heap, which dominated the cost. All of one
+    # stream is held anyway, so reading its chunks eagerly costs no extra memory.
+    for schema, channel, msg in reader.iter_messages(topics=[st.topic], log_time_order=False):
         if first:
             first = False
             if channel.message_encoding != "cdr" or (schema is not None and schema.encoding != "ros2msg"):
@@ -213,6 +216,9 @@ def _check_mcap_stream(reader: Any, s: SessionInfo, st: StreamInfo, report: Vali
             report.error(s.mcap, where, "publish time differs from log time")
         payloads.append(msg.data)
         times.append(msg.log_time)
+    order = np.argsort(np.array(times, dtype=np.int64), kind="stable")
+    payloads = [payloads[i] for i in order]
+    times = [times[i] for i in order]
     try:
         cols = codec.decode_columns(payloads)
     except (ValueError, IndexError) as exc:
