@@ -106,7 +106,6 @@ def commit_units(
             if folder.is_dir():
                 fsync_dir(folder)
         save_manifest(root, manifest)
-        fsync_dir(root)
     except BaseException:
         for rel in reversed(moved_new):
             shutil.rmtree(root / rel, ignore_errors=True)
@@ -117,6 +116,8 @@ def commit_units(
         journal.unlink(missing_ok=True)
         shutil.rmtree(backup, ignore_errors=True)
         raise
+    # Past the commit point: from here on, a failure must not roll back.
+    fsync_dir(root)
     journal.unlink()
     shutil.rmtree(backup, ignore_errors=True)
     return manifest
@@ -146,6 +147,9 @@ def _pid_alive(stage: Path) -> bool:
 
 def recover(root: Path) -> list[str]:
     """Finish or undo interrupted commits and remove abandoned staging folders (lock held)."""
+    for tmp in root.glob(f".{MANIFEST_NAME}.*.tmp"):
+        # A manifest temporary that a crash left before its rename.
+        tmp.unlink(missing_ok=True)
     staging = root / STAGING
     if not staging.is_dir():
         return []
@@ -186,7 +190,7 @@ def recover(root: Path) -> list[str]:
             shutil.rmtree(stage, ignore_errors=True)
             done.append(f"removed the abandoned staging folder {stage.name}")
     for tmp in staging.glob(".*.tmp"):
-        # A journal or manifest temporary that a crash left before its rename.
+        # A journal temporary that a crash left before its rename.
         tmp.unlink(missing_ok=True)
     with contextlib.suppress(OSError):
         staging.rmdir()

@@ -293,6 +293,10 @@ def consistency_problems(data: dict[str, Any]) -> list[tuple[str, Any, str]]:
     return out
 
 
+def _reject_constant(name: str) -> Any:
+    raise ValueError(name)
+
+
 def load_manifest(root: Path) -> Manifest:
     """Read and check ``root/gazelog.json``; raise the matching error for each way it can be wrong."""
     path = root / MANIFEST_NAME
@@ -301,9 +305,11 @@ def load_manifest(root: Path) -> Manifest:
     if not path.is_file():
         raise NotADatasetError(f"not a gazelog dataset: no {MANIFEST_NAME} in the folder", path=root)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(path.read_text(encoding="utf-8"), parse_constant=_reject_constant)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise NotADatasetError(f"{MANIFEST_NAME} is not valid JSON ({exc})", path=path) from None
+    except ValueError as exc:
+        raise ManifestError(path, pointer="/", found=str(exc), expected="finite numbers (JSON has no NaN)") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
         found = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise NotADatasetError(f'expected "format": "{FORMAT_NAME}", found {found!r}', path=path)

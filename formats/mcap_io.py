@@ -100,11 +100,14 @@ def write_session_mcap(
     for s in streams:
         meta = {"offered_qos_profiles": QOS_VOLATILE, "gazelog.stream": s.id, "gazelog.kind": s.spec.kind.value}
         cid = ch.channel(s.topic, s.spec.msg_type, meta)
-        codec = StreamCodec(s.spec, s.frame_id, s.joints)
-        _add(w, cid, s.t_ns, codec.encode(s.t_ns, s.t_device_ns, s.columns))
-    if tf is not None:
-        for s in poses:
-            _add(w, tf, s.t_ns, encode_tf(s.frame_id, s.child_frame_id or s.id, s.t_ns, s.columns))
+        payloads = StreamCodec(s.spec, s.frame_id, s.joints).encode(s.t_ns, s.t_device_ns, s.columns)
+        if s.spec.kind is StreamKind.POSE and tf is not None:
+            mirror = encode_tf(s.frame_id, s.child_frame_id or s.id, s.t_ns, s.columns)
+            w.add_paired_messages(
+                (cid, tf), s.t_ns, (payloads.buffer, mirror.buffer), (payloads.fixed_size, mirror.fixed_size)
+            )
+        else:
+            _add(w, cid, s.t_ns, payloads)
     if tf_static is not None:
         w.add_messages(tf_static, [start_ns], [_tf_static(static_transforms, start_ns)])
     for name, record in metadata.items():

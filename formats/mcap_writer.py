@@ -26,6 +26,9 @@ _HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK = 0x01, 0x02, 0x03, 0x04, 
 _MESSAGE_INDEX, _CHUNK_INDEX, _ATTACHMENT, _ATTACHMENT_INDEX = 0x07, 0x08, 0x09, 0x0A
 _STATISTICS, _METADATA, _METADATA_INDEX, _SUMMARY_OFFSET, _DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
 _MESSAGE_HEADER = 31  # opcode 1 + length 8 + channel 2 + sequence 4 + log time 8 + publish time 8
+_RECORD_FIELDS = ("op", "len", "ch", "seq", "log", "pub", "data")
+_RECORD_FORMATS = ("u1", "<u8", "<u2", "<u4", "<u8", "<u8")
+_RECORD_OFFSETS = (0, 1, 9, 11, 15, 23, 31)
 
 
 def _string(value: str) -> bytes:
@@ -52,9 +55,9 @@ def _message_records(
         size = _MESSAGE_HEADER + fixed_size
         dtype = np.dtype(
             {
-                "names": ["op", "len", "ch", "seq", "log", "pub", "data"],
-                "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8", f"V{fixed_size}"],
-                "offsets": [0, 1, 9, 11, 15, 23, 31],
+                "names": list(_RECORD_FIELDS),
+                "formats": [*_RECORD_FORMATS, f"V{fixed_size}"],
+                "offsets": list(_RECORD_OFFSETS),
                 "itemsize": size,
             }
         )
@@ -162,36 +165,83 @@ class McapStreamWriter:
             # The chunk's first message goes in whatever its size; then as many as fit.
             limit = offsets[start] + self.chunk_bytes
             stop = max(start + 1, int(np.searchsorted(ends, limit, side="right")))
-            self._chunk(
-                channel, t[start:stop], records[offsets[start] : ends[stop - 1]], offsets[start:stop] - offsets[start]
-            )
+            chunk_offsets = offsets[start:stop] - offsets[start]
+            self._chunk(records[offsets[start] : ends[stop - 1]], {channel: (t[start:stop], chunk_offsets)})
             start = stop
         self._counts[channel] += len(t)
         self._span.extend((int(t.min()), int(t.max())))
 
-    def _chunk(self, channel: int, t: npt.NDArray[np.int64], records: bytes, offsets: npt.NDArray[np.int64]) -> None:
+    def _chunk(self, records: bytes, index: Mapping[int, tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]]) -> None:
+        """One chunk, then one MessageIndex per channel in it (``index``: channel -> times, offsets)."""
+        t_min = min(int(t.min()) for t, _ in index.values())
+        t_max = max(int(t.max()) for t, _ in index.values())
         data = self._zstd.compress(records) if self.compression else records
-        head = struct.pack("<QQQI", int(t.min()), int(t.max()), len(records), zlib.crc32(records))
+        head = struct.pack("<QQQI", t_min, t_max, len(records), zlib.crc32(records))
         body = head + _string(self.compression) + struct.pack("<Q", len(data))
         chunk_start = self._write(struct.pack("<BQ", _CHUNK, len(body) + len(data)) + body)
         self._write(data)
         chunk_length = self._pos - chunk_start
-        entries = np.column_stack([t, offsets]).astype("<u8").tobytes()
-        index = _record(_MESSAGE_INDEX, struct.pack("<HI", channel, len(entries)) + entries)
-        index_start = self._write(index)
+        index_offsets: dict[int, int] = {}
+        index_start = self._pos
+        for channel, (t, offsets) in index.items():
+            entries = np.column_stack([t, offsets]).astype("<u8").tobytes()
+            index_offsets[channel] = self._write(
+                _record(_MESSAGE_INDEX, struct.pack("<HI", channel, len(entries)) + entries)
+            )
         self._chunks.append(
             _ChunkInfo(
-                int(t.min()),
-                int(t.max()),
+                t_min,
+                t_max,
                 chunk_start,
                 chunk_length,
-                {channel: index_start},
-                len(index),
+                index_offsets,
+                self._pos - index_start,
                 len(data),
                 len(records),
                 self.compression,
             )
         )
+
+    def add_paired_messages(
+        self, channels: tuple[int, int], log_ns: npt.ArrayLike, buffers: tuple[Any, Any], sizes: tuple[int, int]
+    ) -> None:
+        """Two channels with the same times and fixed-size payloads (a pose stream and its /tf
+        mirror), interleaved record by record in shared chunks: identical values sit side by
+        side, so the mirror compresses to almost nothing."""
+        t = np.asarray(log_ns, dtype=np.int64)
+        n = len(t)
+        if n == 0:
+            return
+        names, formats, offsets = [], [], []
+        base = 0
+        for j, size in enumerate(sizes):
+            for name, fmt, off in zip(_RECORD_FIELDS, (*_RECORD_FORMATS, f"V{size}"), _RECORD_OFFSETS, strict=True):
+                names.append(f"{name}{j}")
+                formats.append(fmt)
+                offsets.append(base + off)
+            base += _MESSAGE_HEADER + size
+        rec = np.empty(n, dtype=np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": base}))
+        seq = np.arange(n, dtype=np.int64) & 0xFFFFFFFF
+        for j, (channel, buf, size) in enumerate(zip(channels, buffers, sizes, strict=True)):
+            rec[f"op{j}"], rec[f"len{j}"], rec[f"ch{j}"], rec[f"seq{j}"] = (
+                _MESSAGE,
+                _MESSAGE_HEADER - 9 + size,
+                channel,
+                seq,
+            )
+            rec[f"log{j}"] = rec[f"pub{j}"] = t
+            rec[f"data{j}"] = np.frombuffer(buf, dtype=f"V{size}")
+        records = rec.tobytes()
+        per_chunk = max(1, self.chunk_bytes // base)
+        first_offset = (0, _MESSAGE_HEADER + sizes[0])
+        for start in range(0, n, per_chunk):
+            stop = min(n, start + per_chunk)
+            rel = np.arange(stop - start, dtype=np.int64) * base
+            index = {ch: (t[start:stop], rel + first_offset[j]) for j, ch in enumerate(channels)}
+            self._chunk(records[start * base : stop * base], index)
+        for channel in channels:
+            self._counts[channel] += n
+        self._span.extend((int(t.min()), int(t.max())))
 
     def add_attachment(self, name: str, media_type: str, data: bytes, log_time_ns: int, create_time_ns: int) -> None:
         body = struct.pack("<QQ", log_time_ns, create_time_ns) + _string(name) + _string(media_type)

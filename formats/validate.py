@@ -353,6 +353,9 @@ def _check_mcap_crcs(root: Path, rel: str, report: ValidationReport) -> None:
         if opcode != 0x02 or length != 20 or summary_start > size:
             report.error(rel, "footer", "no MCAP footer before the end magic (truncated file?)")
             return
+        if summary_start < 8 + 13:
+            report.error(rel, "summary", "the MCAP file has no summary section (its footer says so)")
+            return
         if summary_crc:
             f.seek(summary_start)
             summary = f.read(size - 8 - 4 - summary_start)

@@ -130,7 +130,7 @@ class DatasetWriter:
             self._pending = Manifest(
                 study=self._study, participants=(), sessions=(), created_by=f"gazelog {_version()}"
             )
-        self.participants = [
+        self.participants: list[dict[str, Any]] = [
             {"id": p, "metadata": {}} if isinstance(p, str) else {"metadata": {}, **dict(p)} for p in participants
         ]
         for p in self.participants:

@@ -583,3 +583,29 @@ def test_non_finite_numbers_never_reach_the_manifest(tmp_path: Path) -> None:
     assert options == {"source": str(tmp_path / "raw"), "jobs": 2}
     for name in "ab":
         assert not (tmp_path / name).exists()
+
+
+def test_nan_in_a_manifest_on_disk_is_a_manifest_error(ds: Path) -> None:
+    text = (ds / "gazelog.json").read_text(encoding="utf-8")
+    (ds / "gazelog.json").write_text(text.replace('"rate_hz": 120.0', '"rate_hz": NaN', 1), encoding="utf-8")
+    with pytest.raises(ManifestError, match="finite numbers"):
+        gazelog.open_dataset(ds)
+    assert not validate_dataset(ds).ok
+
+
+def test_footer_without_a_summary_is_reported_not_raised(ds: Path) -> None:
+    path = ds / SESSION_MCAP
+    data = bytearray(path.read_bytes())
+    struct.pack_into("<Q", data, len(data) - 8 - 20, 0)  # summary_start = 0: "no summary"
+    path.write_bytes(bytes(data))
+    refresh_file_entry(ds, SESSION_MCAP)
+    messages = errors_for(validate_dataset(ds), SESSION_MCAP)
+    assert any("no summary section" in m for m in messages), messages
+
+
+def test_child_frame_id_pattern_is_in_the_schema(ds: Path) -> None:
+    data = read_manifest(ds)
+    data["sessions"][0]["streams"][0]["child_frame_id"] = "has space"
+    write_manifest(ds, data)
+    with pytest.raises(ManifestError, match="child_frame_id"):
+        gazelog.open_dataset(ds)
