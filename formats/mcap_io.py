@@ -85,12 +85,12 @@ def write_session_mcap(
     metadata: Mapping[str, Mapping[str, str]],
     start_ns: int,
 ) -> None:
-    """All non-video streams in one file; each chunk holds one channel's messages."""
+    """All non-video streams in one file; each chunk holds one stream's messages (a pose stream's
+    together with its ``/tf`` mirror)."""
     w = McapStreamWriter(f, library=library, compression="zstd", chunk_bytes=NUMERIC_CHUNK_BYTES)
     ch = _Channels(w)
-    poses = [s for s in streams if s.spec.kind is StreamKind.POSE]
     tf = None
-    if poses:
+    if any(s.spec.kind is StreamKind.POSE for s in streams):
         tf = ch.channel(
             TF_TOPIC, "tf2_msgs/msg/TFMessage", {"offered_qos_profiles": QOS_VOLATILE, "gazelog.derived": "pose"}
         )
