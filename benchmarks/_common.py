@@ -113,6 +113,16 @@ def write_dataset(root: Path, duration_s: float, seed: int = 0, session_id: str 
     }
 
 
+def dataset_for(args: argparse.Namespace, scratch_dir: Path, duration_s: float) -> Path:
+    """The dataset a read benchmark measures: ``--dataset`` if given, else one written now."""
+    if args.dataset is not None:
+        return Path(args.dataset)
+    root = scratch_dir / "dataset"
+    w, _ = build_dataset(root, duration_s, args.seed)
+    print(f"dataset written in {fmt_s(w.wall_s)} (child process)")
+    return root
+
+
 def build_dataset(root: Path, duration_s: float, seed: int = 0) -> tuple[Timing, dict[str, Any]]:
     """:func:`write_dataset` in a child process, so that the measuring process starts with a clean
     heap (as a user's analysis process would); returns the wall/CPU time and the step timings."""

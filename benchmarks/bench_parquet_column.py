@@ -40,12 +40,7 @@ def main() -> None:
     print(f"Parquet column read, {args.minutes:g}-minute two-participant session (seed {args.seed})")
 
     with C.scratch(args.tmp, "gazelog-bench-column-") as root:
-        if args.dataset is not None:
-            ds_root = args.dataset
-        else:
-            ds_root = root / "dataset"
-            w, _ = C.build_dataset(ds_root, duration, args.seed)
-            print(f"dataset written in {C.fmt_s(w.wall_s)} (child process)")
+        ds_root = C.dataset_for(args, root, duration)
         ds = gazelog.open_dataset(ds_root)
         path = ds_root / table_dir(KIND, C.SESSION_ID) / TABLE_FILE
         meta = pq.read_metadata(path)

@@ -60,12 +60,7 @@ def main() -> None:
     print(f"validate_dataset, {args.minutes:g}-minute two-participant session (seed {args.seed})")
 
     with C.scratch(args.tmp, "gazelog-bench-validate-") as root:
-        if args.dataset is not None:
-            ds_root = args.dataset
-        else:
-            ds_root = root / "dataset"
-            w, _ = C.build_dataset(ds_root, duration, args.seed)
-            print(f"dataset written in {C.fmt_s(w.wall_s)} (child process)")
+        ds_root = C.dataset_for(args, root, duration)
         ds = gazelog.open_dataset(ds_root)
         sess = ds.session(C.SESSION_ID)
         messages = sum(s.sample_count for s in sess.streams)
