@@ -67,15 +67,6 @@ class CorruptFileError(GazelogError):
         super().__init__(f"corrupt or truncated file: {detail}", path=path)
 
 
-class ChecksumError(GazelogError):
-    """A data file's sha256 differs from the one recorded in the manifest."""
-
-    def __init__(self, path: str | Path, *, expected: str, found: str) -> None:
-        self.expected = expected
-        self.found = found
-        super().__init__(f"sha256 mismatch: manifest has {expected}, file has {found}", path=path)
-
-
 class InvalidDataError(GazelogError):
     """Input arrays handed to the writer (or another API) break a rule of the format."""
 
