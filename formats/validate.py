@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import struct
 import zlib
@@ -18,7 +19,7 @@ import pyarrow.parquet as pq
 from gazelog.errors import GazelogError
 from gazelog.formats.codecs import StreamCodec
 from gazelog.formats.commit import STAGING, pending_journals, shared_lock
-from gazelog.formats.content import content_digest, file_sha256
+from gazelog.formats.content import content_digest
 from gazelog.formats.inputs import RATE_TOLERANCE
 from gazelog.formats.kinds import STREAM_COLUMN, kind_spec
 from gazelog.formats.manifest import MANIFEST_NAME, Manifest, SessionInfo, StreamInfo, load_manifest
@@ -95,13 +96,18 @@ def validate_dataset(path: str | Path) -> ValidationReport:
 
 def _check_session(root: Path, manifest: Manifest, s: SessionInfo, report: ValidationReport) -> None:
     intact = set()
+    data_crcs: dict[str, int] = {}
     for f in s.files:
         p = root / f["path"]
         if not p.is_file():
             report.error(f["path"], f"session {s.id}", "missing: listed in the manifest but not on disk")
             continue
         size = p.stat().st_size
-        digest = file_sha256(p)
+        # One pass over each file: its sha256 and, for MCAP files, the data-section CRC.
+        data_length = _mcap_data_length(p) if f["role"] in ("mcap", "video_mcap") else None
+        digest, data_crc = _read_digests(p, data_length)
+        if data_crc is not None:
+            data_crcs[f["path"]] = data_crc
         report.checked["files"] += 1
         if size != f["size_bytes"] or digest != f["sha256"]:
             report.error(
@@ -122,13 +128,13 @@ def _check_session(root: Path, manifest: Manifest, s: SessionInfo, report: Valid
     for st in s.streams:
         _check_stream_rules(s, st, report)
     if s.mcap in intact:
-        _check_mcap_crcs(root, s.mcap, report)
+        _check_mcap_crcs(root, s.mcap, data_crcs.get(s.mcap), report)
         _check_mcap(root, s, report)
     for f in s.files:
         if f["role"] == "table" and f["path"] in intact:
             _check_table(root, s, f, report)
         if f["role"] == "video_mcap" and f["path"] in intact:
-            _check_mcap_crcs(root, f["path"], report)
+            _check_mcap_crcs(root, f["path"], data_crcs.get(f["path"]), report)
             _check_video(root, s, f, report)
 
 
@@ -339,23 +345,54 @@ def _schema_mismatch(actual: pa.Schema, expected: pa.Schema) -> str:
     return ""
 
 
-def _check_mcap_crcs(root: Path, rel: str, report: ValidationReport) -> None:
-    """The data-section and summary CRCs (chunk CRCs are checked as the chunks are read)."""
+def _read_digests(path: Path, crc_bytes: int | None) -> tuple[str, int | None]:
+    """The file's sha256 and the CRC-32 of its first ``crc_bytes`` bytes, in one read."""
+    h = hashlib.sha256()
+    crc, pos = 0, 0
+    with open(path, "rb") as f:
+        while block := f.read(1 << 20):
+            h.update(block)
+            if crc_bytes is not None and pos < crc_bytes:
+                crc = zlib.crc32(block[: crc_bytes - pos], crc)
+            pos += len(block)
+    return h.hexdigest(), crc if crc_bytes is not None else None
+
+
+_FOOTER_LEN = 29  # opcode 1 + length 8 + summary start 8 + summary-offset start 8 + CRC 4
+_MIN_MCAP = 8 + 37 + 8  # magic, an empty header, footer, magic
+
+
+def _mcap_footer(path: Path) -> tuple[int, int] | tuple[str, str]:
+    """``(summary_start, summary_crc)`` from the footer, or ``(where, what is wrong)``."""
+    size = path.stat().st_size
+    if size < _MIN_MCAP:
+        return "mcap", f"{size} bytes is too short for an MCAP file"
+    with open(path, "rb") as f:
+        f.seek(size - 8 - _FOOTER_LEN)
+        opcode, length, summary_start, _, summary_crc = struct.unpack("<BQQQI", f.read(_FOOTER_LEN))
+    if opcode != 0x02 or length != 20 or summary_start > size:
+        return "footer", "no MCAP footer before the end magic (truncated file?)"
+    if summary_start < 8 + 13:
+        return "summary", "the MCAP file has no summary section (its footer says so)"
+    return int(summary_start), int(summary_crc)
+
+
+def _mcap_data_length(path: Path) -> int | None:
+    """Bytes before the DataEnd record (which sits just before the summary), if the footer says."""
+    footer = _mcap_footer(path)
+    return footer[0] - 13 if isinstance(footer[0], int) else None
+
+
+def _check_mcap_crcs(root: Path, rel: str, data_crc_found: int | None, report: ValidationReport) -> None:
+    """The data-section and summary CRCs (chunk CRCs are checked as the chunks are read);
+    ``data_crc_found`` is the CRC of the data section computed while hashing the file."""
     path = root / rel
+    summary_start, summary_crc = _mcap_footer(path)
+    if isinstance(summary_start, str):
+        report.error(rel, summary_start, str(summary_crc))
+        return
     size = path.stat().st_size
     with open(path, "rb") as f:
-        if size < 8 + 37 + 8:
-            report.error(rel, "mcap", f"{size} bytes is too short for an MCAP file")
-            return
-        f.seek(size - 8 - 29)
-        footer = f.read(29)
-        opcode, length, summary_start, _offsets_start, summary_crc = struct.unpack("<BQQQI", footer)
-        if opcode != 0x02 or length != 20 or summary_start > size:
-            report.error(rel, "footer", "no MCAP footer before the end magic (truncated file?)")
-            return
-        if summary_start < 8 + 13:
-            report.error(rel, "summary", "the MCAP file has no summary section (its footer says so)")
-            return
         if summary_crc:
             f.seek(summary_start)
             summary = f.read(size - 8 - 4 - summary_start)
@@ -368,12 +405,5 @@ def _check_mcap_crcs(root: Path, rel: str, report: ValidationReport) -> None:
         if op != 0x0F or n != 4:
             report.error(rel, "data end", "no DataEnd record before the summary")
             return
-        if data_crc:
-            f.seek(0)
-            crc, left = 0, summary_start - 13
-            while left:
-                block = f.read(min(left, 1 << 20))
-                crc = zlib.crc32(block, crc)
-                left -= len(block)
-            if crc != data_crc:
-                report.error(rel, "data section", "data-section CRC does not match the DataEnd record's")
+        if data_crc and data_crc_found != data_crc:
+            report.error(rel, "data section", "data-section CRC does not match the DataEnd record's")
