@@ -177,43 +177,26 @@ def main() -> None:
 
     ok = st_ours.mean <= TARGET_S and st_ours.max <= TARGET_S
     ok_cold = st_cold.mean <= TARGET_S and st_cold.max <= TARGET_S
+    target = f"≤ {TARGET_S * 1e3:g} ms"
+
+    def target_rows(label: str, st: C.Stats) -> list[list[str]]:
+        """The mean and the max of one path, each against the target."""
+        return [
+            [
+                f"{label}, mean",
+                C.fmt_s(st.mean),
+                C.fmt_s(st.cpu_mean),
+                target,
+                "-",
+                "-",
+                C.verdict(st.mean <= TARGET_S),
+            ],
+            [f"{label}, max", C.fmt_s(st.max), "-", target, "-", "-", C.verdict(st.max <= TARGET_S)],
+        ]
+
     rows = [
-        [
-            "ours: ds.messages (cached reader), mean",
-            C.fmt_s(st_ours.mean),
-            C.fmt_s(st_ours.cpu_mean),
-            f"≤ {TARGET_S * 1e3:g} ms",
-            "-",
-            "-",
-            C.verdict(st_ours.mean <= TARGET_S),
-        ],
-        [
-            "ours: ds.messages (cached reader), max",
-            C.fmt_s(st_ours.max),
-            "-",
-            f"≤ {TARGET_S * 1e3:g} ms",
-            "-",
-            "-",
-            C.verdict(st_ours.max <= TARGET_S),
-        ],
-        [
-            "ours cold: open_dataset + ds.messages, mean",
-            C.fmt_s(st_cold.mean),
-            C.fmt_s(st_cold.cpu_mean),
-            f"≤ {TARGET_S * 1e3:g} ms",
-            "-",
-            "-",
-            C.verdict(st_cold.mean <= TARGET_S),
-        ],
-        [
-            "ours cold: open_dataset + ds.messages, max",
-            C.fmt_s(st_cold.max),
-            "-",
-            f"≤ {TARGET_S * 1e3:g} ms",
-            "-",
-            "-",
-            C.verdict(st_cold.max <= TARGET_S),
-        ],
+        *target_rows("ours: ds.messages (cached reader)", st_ours),
+        *target_rows("ours cold: open_dataset + ds.messages", st_cold),
         [
             f"  (ours cached, gc disabled; max {C.fmt_s(st_nogc.max)})",
             C.fmt_s(st_nogc.mean),
