@@ -39,13 +39,49 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("recover", help="finish or undo a commit that a crash interrupted")
     r.add_argument("dataset", type=Path)
 
+    sim = sub.add_parser("simulate", help="generate a whole study in the devices' own file formats, with ground truth")
+    ssub = sim.add_subparsers(dest="study", required=True, metavar="STUDY")
+    for name, text in (
+        ("handover", "paper 000: Pupil Core recordings, OptiTrack Motive CSV, rendered world video"),
+        ("haptic", "paper 001: HTC Vive Pro Eye headset logs and the target scene"),
+    ):
+        sp = ssub.add_parser(name, help=text)
+        sp.add_argument("--out", type=Path, required=True, help="output folder (absent or empty)")
+        sp.add_argument("--scale", choices=("small", "paper"), default="small")
+        sp.add_argument("--seed", type=_seed, default=0)
+        sp.add_argument("--jobs", type=_jobs, default=None, help="worker processes (default: the CPUs available)")
+        sp.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
+        if name == "handover":
+            sp.add_argument(
+                "--player-export", action="store_true", help="also write a Pupil Player export per recording"
+            )
+
     d = sub.add_parser("demo", help="the main job: simulate, write, validate and summarise a study")
     d.add_argument("--out", type=Path, default=Path("gazelog-demo"), help="output folder (default: ./gazelog-demo)")
     d.add_argument("--sessions", type=int, default=2)
     d.add_argument("--duration", type=float, default=30.0, help="seconds per session")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
+    d.add_argument("--scale", choices=("small", "paper"), default="small", help="size of the simulated studies")
+    d.add_argument("--no-simulate", dest="simulate", action="store_false", help="skip simulating the raw studies")
     return p
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
+def _jobs(text: str) -> int:
+    value = _seed(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError("expected at least 1 job")
+    return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -64,6 +100,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _demo(args, out, err)
         if args.command == "recover":
             return _recover(args, out)
+        if args.command == "simulate":
+            return _simulate(args, out, err)
     except GazelogError as exc:
         # soft_wrap: one line per error, never a file path broken at the console width.
         err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
@@ -191,18 +229,64 @@ def _recover(args: argparse.Namespace, out: Console) -> int:
     return 0
 
 
+class _Bar:
+    """A rich progress display fed by the library's ``progress(stage, done, total)`` callbacks."""
+
+    def __init__(self, console: Console) -> None:
+        columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+        self.bar = Progress(*columns, console=console, transient=False)
+        self.tasks: dict[str, Any] = {}
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if stage not in self.tasks:
+            self.tasks[stage] = self.bar.add_task(stage, total=total)
+        self.bar.update(self.tasks[stage], completed=done, total=total)
+
+
+def _count(n: int, one: str, many: str | None = None) -> str:
+    return f"{n} {one if n == 1 else many or one + 's'}"
+
+
+def _simulate(args: argparse.Namespace, out: Console, err: Console) -> int:
+    bar = _Bar(err)
+    with bar.bar:
+        if args.study == "handover":
+            from gazelog.simulate.handover import simulate_handover
+
+            h = simulate_handover(
+                args.out,
+                scale=args.scale,
+                seed=args.seed,
+                player_export=args.player_export,
+                overwrite=args.overwrite,
+                jobs=args.jobs,
+                progress=bar,
+            )
+            summary = (
+                f"{_count(len(h.sessions), 'session')}, {_count(len(h.participants), 'participant')}, "
+                f"{_count(h.trials, 'cup manipulation')}, {_count(h.world_frames, 'world-video frame')}"
+            )
+        else:
+            from gazelog.simulate.haptic import simulate_haptic
+
+            r = simulate_haptic(
+                args.out, scale=args.scale, seed=args.seed, overwrite=args.overwrite, jobs=args.jobs, progress=bar
+            )
+            summary = f"{_count(len(r.sessions), 'session')}, {_count(r.trajectories, 'trajectory', 'trajectories')}"
+    out.print(
+        f"{args.out}: {args.study} study simulated ({summary}); see study.toml and truth/",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
+    return 0
+
+
 def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
     from gazelog.demo import run_demo
 
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-    with Progress(*columns, console=err, transient=False) as bar:
-        tasks: dict[str, Any] = {}
-
-        def progress(stage: str, done: int, total: int) -> None:
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(stage, total=total)
-            bar.update(tasks[stage], completed=done, total=total)
-
+    progress = _Bar(err)
+    with progress.bar:
         result = run_demo(
             args.out,
             sessions=args.sessions,
@@ -210,7 +294,18 @@ def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
             seed=args.seed,
             overwrite=args.overwrite,
             progress=progress,
+            simulate=args.simulate,
+            scale=args.scale,
         )
+    if result.handover is not None:
+        out.print(
+            f"simulated handover study: {result.handover.out} ({_count(len(result.handover.sessions), 'session')})",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
+    if result.haptic is not None:
+        out.print(f"simulated haptic study: {result.haptic.out}", markup=False, highlight=False, soft_wrap=True)
     _print_report(result.validation, out)
     ns = argparse.Namespace(dataset=result.dataset, session=None, json=False)
     _info(ns, out)

@@ -1,7 +1,8 @@
 """``gazelog demo``: the main job, from simulated recordings to a checked dataset.
 
-Stages (later capabilities add theirs): write a synthetic study into a dataset, validate it,
-and summarise it. Until the study simulator and converters exist, the first stage writes the
+Stages (later capabilities add theirs): simulate both studies in the devices' own file formats
+(``raw/handover``, ``raw/haptic``, with their ground truth), write a synthetic study into a
+dataset, validate it, and summarise it. Until the converters exist, the dataset stage writes the
 synthetic two-person sessions of :mod:`gazelog.synthetic` directly.
 """
 
@@ -15,6 +16,8 @@ from pathlib import Path
 from gazelog.errors import UsageError
 from gazelog.formats.validate import ValidationReport, validate_dataset
 from gazelog.formats.writer import DatasetWriter
+from gazelog.simulate.handover import HandoverResult, simulate_handover
+from gazelog.simulate.haptic import HapticResult, simulate_haptic
 from gazelog.synthetic import START_NS, write_synthetic_session
 from gazelog.timebase import NS_PER_S
 
@@ -34,6 +37,8 @@ class DemoResult:
     out: Path
     dataset: Path
     validation: ValidationReport
+    handover: HandoverResult | None = None
+    haptic: HapticResult | None = None
 
 
 def _quiet(stage: str, done: int, total: int) -> None:
@@ -48,6 +53,8 @@ def run_demo(
     seed: int = 0,
     overwrite: bool = False,
     progress: Progress = _quiet,
+    simulate: bool = True,
+    scale: str = "small",
 ) -> DemoResult:
     """Run every stage into ``out`` (which must be absent or empty unless ``overwrite``)."""
     out = Path(out)
@@ -56,6 +63,10 @@ def run_demo(
             raise UsageError("output folder exists and is not empty (pass --overwrite to replace it)", path=out)
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
+    handover = haptic = None
+    if simulate:
+        handover = simulate_handover(out / "raw" / "handover", scale=scale, seed=seed, progress=progress)
+        haptic = simulate_haptic(out / "raw" / "haptic", scale=scale, seed=seed, progress=progress)
     dataset = out / "dataset"
     with DatasetWriter(dataset, study=DEMO_STUDY) as writer:
         for i in range(sessions):
@@ -73,4 +84,4 @@ def run_demo(
     progress("validate", 0, 1)
     report = validate_dataset(dataset)
     progress("validate", 1, 1)
-    return DemoResult(out=out, dataset=dataset, validation=report)
+    return DemoResult(out=out, dataset=dataset, validation=report, handover=handover, haptic=haptic)

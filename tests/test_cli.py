@@ -95,8 +95,9 @@ def test_error_not_a_dataset(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert err.count("\n") == 1
 
 
-def test_error_long_path_stays_on_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                           capsys: pytest.CaptureFixture[str]) -> None:
+def test_error_long_path_stays_on_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     monkeypatch.setenv("COLUMNS", "60")
     deep = tmp_path / ("a-rather-long-folder-name-" * 4) / "dataset"
     deep.mkdir(parents=True)
@@ -105,8 +106,9 @@ def test_error_long_path_stays_on_one_line(tmp_path: Path, monkeypatch: pytest.M
     assert err == f"error: {deep}: not a gazelog dataset: no gazelog.json in the folder\n"
 
 
-def test_error_newer_version(fixture_dataset: FixtureDataset, tmp_path: Path,
-                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_error_newer_version(
+    fixture_dataset: FixtureDataset, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     root = tmp_path / "newer"
     root.mkdir()
     data = read_manifest(fixture_dataset.root)
@@ -123,11 +125,17 @@ def test_error_unknown_session(fixture_dataset: FixtureDataset, capsys: pytest.C
     assert capsys.readouterr().err.startswith("error: no session 'zz'; available: h01, s01")
 
 
-def test_demo_writes_a_valid_dataset_and_refuses_to_overwrite(tmp_path: Path,
-                                                                capsys: pytest.CaptureFixture[str]) -> None:
+def test_demo_writes_a_valid_dataset_and_refuses_to_overwrite(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--sessions", "1", "--duration", "3", "--seed", "5"]) == 0
     printed = capsys.readouterr().out
+    # The simulated raw studies, each with its study file and ground truth.
+    for study in ("handover", "haptic"):
+        assert (out / "raw" / study / "study.toml").is_file()
+        assert (out / "raw" / study / "truth").is_dir()
+    assert f"simulated handover study: {out / 'raw' / 'handover'} (1 session)" in printed
     dataset = out / "dataset"
     assert f"dataset written to {dataset}" in printed
     assert "valid (0 errors" in printed
@@ -142,11 +150,29 @@ def test_demo_writes_a_valid_dataset_and_refuses_to_overwrite(tmp_path: Path,
     err = capsys.readouterr().err
     # (the progress display may print a blank line first)
     assert [line for line in err.splitlines() if line.startswith("error: ")] == [
-        f"error: {out}: output folder exists and is not empty (pass --overwrite to replace it)"]
+        f"error: {out}: output folder exists and is not empty (pass --overwrite to replace it)"
+    ]
     assert (dataset / "gazelog.json").read_bytes() == before
 
-    assert main(["demo", "--out", str(out), "--sessions", "1", "--duration", "3", "--seed", "6",
-                 "--overwrite"]) == 0
+    assert (
+        main(
+            [
+                "demo",
+                "--out",
+                str(out),
+                "--sessions",
+                "1",
+                "--duration",
+                "3",
+                "--seed",
+                "6",
+                "--overwrite",
+                "--no-simulate",
+            ]
+        )
+        == 0
+    )
+    assert not (out / "raw").exists()
     assert (dataset / "gazelog.json").read_bytes() != before
     assert validate_dataset(dataset).ok
 
@@ -159,7 +185,8 @@ def test_usage_errors_exit_through_argparse(capsys: pytest.CaptureFixture[str]) 
 
 
 def test_module_version_subprocess() -> None:
-    proc = subprocess.run([sys.executable, "-m", "gazelog", "--version"], capture_output=True, text=True,
-                          timeout=60, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "gazelog", "--version"], capture_output=True, text=True, timeout=60, check=False
+    )
     assert proc.returncode == 0
     assert proc.stdout.strip() == f"gazelog {gazelog.__version__}"
