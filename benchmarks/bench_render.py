@@ -61,9 +61,14 @@ def moving_scene(n: int, seed: int) -> S.SceneState:
     giver, receiver = S.SIDES[0], S.SIDES[1]
     cups[:, 2] = reach(giver.slot("start", 2), receiver.slot("received", 0), s, bow=[0.0, 0.0, 0.25])
     heads_p, heads_q = zip(*(head_track(n, p, seed) for p in (0, 1)), strict=True)
-    palms = np.stack([reach(S.SIDES[p].hand_rest, S.SIDES[p].handover_point, np.abs(np.sin(np.pi * s))) for p in (0, 1)], 1)
+    palms = np.stack(
+        [reach(S.SIDES[p].hand_rest, S.SIDES[p].handover_point, np.abs(np.sin(np.pi * s))) for p in (0, 1)], 1
+    )
     wrist_q = np.stack(
-        [Rotation.from_euler("ZY", np.stack([np.full(n, S.SIDES[p].yaw_rad), np.radians(15 + 10 * s)], 1)).as_quat() for p in (0, 1)],
+        [
+            Rotation.from_euler("ZY", np.stack([np.full(n, S.SIDES[p].yaw_rad), np.radians(15 + 10 * s)], 1)).as_quat()
+            for p in (0, 1)
+        ],
         axis=1,
     )
     return S.SceneState(cups, np.stack(heads_p, 1), np.stack(heads_q, 1), palms, wrist_q)
@@ -136,7 +141,15 @@ def main() -> None:
             C.fmt_ratio(C.speedup(statistics.fmean(jpeg), mean)),
             C.verdict(mean * 1e3 <= TARGET_MS),
         ],
-        ["ours vs real time (30 Hz)", C.fmt_s(med), "-", "-", C.fmt_s(real_s), C.fmt_ratio(C.speedup(real_s, med)), "-"],
+        [
+            "ours vs real time (30 Hz)",
+            C.fmt_s(med),
+            "-",
+            "-",
+            C.fmt_s(real_s),
+            C.fmt_ratio(C.speedup(real_s, med)),
+            "-",
+        ],
         ["baseline: JPEG encode q" + str(args.quality), C.fmt_s(jpeg_med), "-", "-", "-", "-", "-"],
     ]
     C.print_table(
@@ -146,7 +159,10 @@ def main() -> None:
         rows,
     )
     hours = 100_000 * med / 2 / 3600
-    print(f"JPEG size {statistics.fmean(sizes) / 1024:.0f} KiB per frame; 100k frames on 2 cores: ~{hours:.2f} h of rendering")
+    print(
+        f"JPEG size {statistics.fmean(sizes) / 1024:.0f} KiB per frame; "
+        f"100k frames on 2 cores: ~{hours:.2f} h of rendering"
+    )
     if args.profile:
         print("\ncProfile of 100 more frames:")
         C.profile(lambda: [frame(i % n) for i in range(100)], top=20, sort="tottime")

@@ -15,7 +15,8 @@ from gazelog.simulate.clocks import TrueClock
 from gazelog.simulate.gaze_model import CUES
 from gazelog.simulate.handover_session import SessionSim, simulate_session
 from gazelog.simulate.params import DEFAULT_PARAMS
-from gazelog.simulate.plan import Action, Scale, plan_study
+from gazelog.simulate.plan import Action, plan_study
+from gazelog.simulate.runner import Scale
 
 NS = 1_000_000_000
 

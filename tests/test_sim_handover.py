@@ -21,7 +21,8 @@ from gazelog.cli import main
 from gazelog.simulate.camera import WorldCamera
 from gazelog.simulate.handover import _Job, _run_job
 from gazelog.simulate.params import DEFAULT_PARAMS
-from gazelog.simulate.plan import Scale, plan_study
+from gazelog.simulate.plan import plan_study
+from gazelog.simulate.runner import Scale
 from gazelog.studyfile import SourceKind, read_study_file
 
 SAMPLES = Path(os.environ.get("GAZELOG_SAMPLES", "/work/shared/samples"))

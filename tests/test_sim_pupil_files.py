@@ -11,6 +11,7 @@ import csv
 import io
 import json
 import math
+import os
 from collections.abc import Iterator
 from dataclasses import replace
 from datetime import datetime
@@ -26,17 +27,16 @@ import pytest
 from gazelog.errors import InvalidDataError, UsageError
 from gazelog.simulate.camera import BODY_TO_OPTICAL, WorldCamera
 from gazelog.simulate.player_export import ExportBlink, ExportFixation, write_player_export
-from gazelog.simulate.pupil_files import (
+from gazelog.simulate.pupil_datums import (
     ENTRANCE_PUPIL_MAGNIFICATION,
     EYE_FOCAL_PX,
     EYE_SPHERE_CENTER_MM,
     EYE_SPHERE_RADIUS_MM,
-    PupilRecording,
     eye_camera_rotation,
-    write_pupil_recording,
 )
+from gazelog.simulate.pupil_files import PupilRecording, write_pupil_recording
 
-SAMPLES = Path("/work/shared/samples")
+SAMPLES = Path(os.environ.get("GAZELOG_SAMPLES", "/work/shared/samples"))
 VEDB = SAMPLES / "pupil_recording/vedb_pupil_example_v2.0"
 EXPORTS = SAMPLES / "pupil_player_export"
 T0 = 10088.188052
@@ -592,9 +592,12 @@ def test_export_blinks(export_dir: Path) -> None:
     ]
 
 
-def test_export_field_info_is_players_text(export_dir: Path) -> None:
-    real = sample("pupil_player_export/seniorcapstone_player3.5.1/pupil_gaze_positions_info.txt")
-    assert (export_dir / "pupil_gaze_positions_info.txt").read_bytes() == real.read_bytes()
+def test_export_field_info_describes_the_files(export_dir: Path) -> None:
+    # Player's own text is LGPL documentation, not data: the simulator writes its own description.
+    text = (export_dir / "pupil_gaze_positions_info.txt").read_text()
+    for name in ("pupil_positions.csv", "gaze_positions.csv", "fixations.csv", "blinks.csv", "annotations.csv"):
+        assert name in text
+        assert (export_dir / name).is_file()
 
 
 def test_export_needs_the_recording(rec: PupilRecording, tmp_path: Path) -> None:

@@ -24,7 +24,9 @@ def static_state(head_pitch_deg: float = 20.0, n: int = 8) -> S.SceneState:
     hands at rest."""
     cups = np.array([[S.Side(p).slot("start", k) for k in range(3)] for p in (0, 1)]).reshape(6, 3)
     heads = np.array([S.Side(p).eyes for p in (0, 1)])
-    heads_q = np.array([Rotation.from_euler("ZY", [S.Side(p).yaw_rad, np.radians(head_pitch_deg)]).as_quat() for p in (0, 1)])
+    heads_q = np.array(
+        [Rotation.from_euler("ZY", [S.Side(p).yaw_rad, np.radians(head_pitch_deg)]).as_quat() for p in (0, 1)]
+    )
     palms = np.array([S.Side(p).hand_rest for p in (0, 1)])
     wrists_q = np.array([Rotation.from_euler("ZY", [S.Side(p).yaw_rad, np.radians(10.0)]).as_quat() for p in (0, 1)])
     return S.SceneState(*(np.repeat(a[None], n, axis=0) for a in (cups, heads, heads_q, palms, wrists_q)))
@@ -49,7 +51,9 @@ def pixel_of(world: npt.ArrayLike, p: F64, q: F64) -> tuple[int, int]:
     """Where ``camera.project`` puts a world point, for the camera at (p, q)."""
     pc = Rotation.from_quat(q).inv().apply(np.asarray(world, dtype=np.float64) - p)
     u, v = CAM.project(pc[None])[0]
-    assert np.isfinite(u) and 0 <= u < CAM.width_px and 0 <= v < CAM.height_px, (u, v)
+    assert np.isfinite(u), (u, v)
+    assert 0 <= u < CAM.width_px, (u, v)
+    assert 0 <= v < CAM.height_px, (u, v)
     return round(u), round(v)
 
 
@@ -65,7 +69,9 @@ def assert_colour(got: F64, expected: tuple[int, int, int], what: str) -> None:
     e = np.asarray(expected, dtype=np.float64)
     ratio = float(got @ e / (e @ e))  # best brightness scale
     err = float(np.abs(got - ratio * e).max())
-    assert 0.55 <= ratio <= 1.12 and err <= 12.0, f"{what}: got {got}, expected a shade of {expected} (ratio {ratio:.2f})"
+    message = f"{what}: got {got}, expected a shade of {expected} (ratio {ratio:.2f})"
+    assert 0.55 <= ratio <= 1.12, message
+    assert err <= 12.0, message
 
 
 @pytest.fixture(scope="module")
@@ -82,11 +88,14 @@ def test_cups_lego_and_hands_where_the_camera_model_puts_them(renderers: tuple[W
     for k in range(3):  # the front of each own cup, half way up
         base = side.slot("start", k)
         towards = (p - base)[:2] / np.linalg.norm((p - base)[:2])
-        point = base + [S.CUP_RADIUS_M * 0.8 * towards[0], S.CUP_RADIUS_M * 0.8 * towards[1], S.CUP_HEIGHT_M / 2]
+        point = base + np.array(
+            [S.CUP_RADIUS_M * 0.8 * towards[0], S.CUP_RADIUS_M * 0.8 * towards[1], S.CUP_HEIGHT_M / 2]
+        )
         assert_colour(colour_at(img, pixel_of(point, p, q)), R.CUP_BGR, f"own cup {k}")
     for forward, left in ((0.45, 0.12), (0.7, 0.45), (0.85, -0.05), (1.0, 0.45)):  # the wooden table top, near and far
         b, g, r = colour_at(img, pixel_of(side.point(forward, left), p, q))
-        assert r > g > b and r - b > 40, f"table top at {forward, left}: {b, g, r}"
+        assert r > g > b, f"table top at {forward, left}: {b, g, r}"
+        assert r - b > 40, f"table top at {forward, left}: {b, g, r}"
     wrist_r = Rotation.from_quat(st.wrists_q_xyzw[0, 0]).as_matrix()
     back_of_hand = st.palms_m[0, 0] - wrist_r @ S.PALM_OFFSET_M + wrist_r @ [0.075, 0.0, 0.0]
     assert_colour(colour_at(img, pixel_of(back_of_hand, p, q)), R.SKIN_BGR[0], "own hand")
@@ -96,7 +105,7 @@ def test_cups_lego_and_hands_where_the_camera_model_puts_them(renderers: tuple[W
     clear = S.SceneState(st.cups_m, st.heads_p_m, st.heads_q_xyzw, palms, st.wrists_q_xyzw)
     img = renderers[0].render(p, q, clear, 0)
     for k, centre in enumerate(side.lego_pieces()):
-        top = centre + [0.0, 0.0, S.LEGO_HEIGHT_M / 2]
+        top = centre + np.array([0.0, 0.0, S.LEGO_HEIGHT_M / 2])
         assert_colour(colour_at(img, pixel_of(top, p, q)), R.LEGO_BGR[k], f"LEGO piece {k}")
 
 
@@ -167,8 +176,15 @@ def quadrant_gradients(img: npt.NDArray[np.uint8]) -> list[float]:
 
 @pytest.mark.parametrize(
     ("name", "yaw", "pitch"),
-    [("table", 0.0, 40.0), ("partner", 0.0, 5.0), ("left wall", 90.0, 0.0), ("right wall", -90.0, 10.0),
-     ("behind", 180.0, 0.0), ("ceiling", 0.0, -75.0), ("floor", 0.0, 85.0)],  # fmt: skip
+    [
+        ("table", 0.0, 40.0),
+        ("partner", 0.0, 5.0),
+        ("left wall", 90.0, 0.0),
+        ("right wall", -90.0, 10.0),
+        ("behind", 180.0, 0.0),
+        ("ceiling", 0.0, -75.0),
+        ("floor", 0.0, 85.0),
+    ],
 )
 @pytest.mark.parametrize("seed", [SEED, 12345])
 def test_texture_in_every_quadrant(name: str, yaw: float, pitch: float, seed: int) -> None:
@@ -188,18 +204,24 @@ def test_texture_in_every_quadrant(name: str, yaw: float, pitch: float, seed: in
         ("inside the table top", (0.0, 0.0, S.TABLE_TOP_Z_M - 0.02), 0.0, 0.0),
         ("just under the table", (0.0, 0.3, S.TABLE_TOP_Z_M - 0.05), 0.0, -30.0),
         ("inside the partner's head", tuple(S.SIDES[1].eyes - [0.05, 0.0, 0.0]), 180.0, 20.0),
-        ("inside a cup", tuple(S.SIDES[0].slot("start", 1) + [0.0, 0.0, 0.05]), 0.0, 60.0),
+        ("inside a cup", tuple(S.SIDES[0].slot("start", 1) + np.array([0.0, 0.0, 0.05])), 0.0, 60.0),
         ("on the table edge", (-S.TABLE_HALF_DEPTH_M, 0.0, S.TABLE_TOP_Z_M + 0.005), 0.0, 5.0),
         ("outside the room", (S.ROOM_HALF_DEPTH_M + 2.0, 0.0, 1.5), 180.0, 0.0),
         ("against a wall", (S.ROOM_HALF_DEPTH_M - 0.01, 1.0, 1.5), 0.0, 0.0),
         ("in a corner", (S.ROOM_HALF_DEPTH_M - 0.05, S.ROOM_HALF_WIDTH_M - 0.05, 0.05), 45.0, 10.0),
     ],
 )
-def test_awkward_poses_give_sane_frames(renderers: tuple[WorldRenderer, WorldRenderer], what: str,
-                                        position: tuple[float, float, float], yaw: float, pitch: float) -> None:  # fmt: skip
+def test_awkward_poses_give_sane_frames(
+    renderers: tuple[WorldRenderer, WorldRenderer],
+    what: str,
+    position: tuple[float, float, float],
+    yaw: float,
+    pitch: float,
+) -> None:
     q = optical(body_rotation(0, yaw, pitch))
     img = renderers[0].render(np.array(position), q, static_state(), 0)
-    assert img.shape == (CAM.height_px, CAM.width_px, 3) and img.dtype == np.uint8, what
+    assert img.shape == (CAM.height_px, CAM.width_px, 3), what
+    assert img.dtype == np.uint8, what
     assert 10.0 < img.mean() < 245.0, what
 
 
@@ -218,7 +240,8 @@ def test_random_poses_and_scenes_never_fail(renderers: tuple[WorldRenderer, Worl
         )
         p = (rng.uniform(-1, 1, 3) * half + [0.0, 0.0, half[2]]) if k % 3 else scene.cups_m[0, k % 6] + [0, 0, 0.03]
         img = renderers[k % 2].render(p, Rotation.random(random_state=k + 200).as_quat(), scene, 0)
-        assert img.shape == (CAM.height_px, CAM.width_px, 3) and img.dtype == np.uint8
+        assert img.shape == (CAM.height_px, CAM.width_px, 3)
+        assert img.dtype == np.uint8
 
 
 # -- (5) determinism ----------------------------------------------------------------------------
@@ -244,13 +267,17 @@ def test_output_contract(renderers: tuple[WorldRenderer, WorldRenderer]) -> None
     st = static_state()
     p, q = pose(1)
     a = renderers[1].render(p, q, st, 0)
-    assert a.shape == (480, 640, 3) and a.dtype == np.uint8 and a.flags.c_contiguous
+    assert a.shape == (480, 640, 3)
+    assert a.dtype == np.uint8
+    assert a.flags.c_contiguous
     kept = a.copy()
     for i in range(4):  # later frames never overwrite a frame the caller still holds
         renderers[1].render(p, optical(body_rotation(1, 20.0 * i, 0.0)), st, i)
     assert np.array_equal(a, kept)
     small = WorldCamera(width_px=321, height_px=241, focal_px=(205.0, 204.5), centre_px=(161.2, 119.0))
     b = WorldRenderer(small, 0, room_seed=1).render(*pose(0), st, 0)
-    assert b.shape == (241, 321, 3) and b.dtype == np.uint8 and b.std() > 5.0
+    assert b.shape == (241, 321, 3)
+    assert b.dtype == np.uint8
+    assert b.std() > 5.0
     with pytest.raises(ValueError, match="viewer"):
         WorldRenderer(CAM, 2, room_seed=1)

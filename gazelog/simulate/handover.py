@@ -15,9 +15,12 @@ simulation from its seed.
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import cv2
 
 from gazelog import __version__
 from gazelog.errors import UsageError
@@ -26,8 +29,8 @@ from gazelog.simulate.camera import WorldCamera
 from gazelog.simulate.handover_pupil import simulate_pupil
 from gazelog.simulate.handover_session import TIME_ZONE, simulate_session
 from gazelog.simulate.params import DEFAULT_PARAMS, HandoverParams
-from gazelog.simulate.plan import Scale, SessionPlan, plan_study
-from gazelog.simulate.runner import Progress, no_progress, output_folder, run_parallel
+from gazelog.simulate.plan import SessionPlan, plan_study
+from gazelog.simulate.runner import Progress, Scale, no_progress, output_folder, run_parallel
 from gazelog.simulate.truth import write_json
 
 
@@ -52,6 +55,9 @@ class _Job:
 
 
 def _run_job(job: _Job) -> dict[str, Any]:
+    if multiprocessing.parent_process() is not None:
+        # One OpenCV thread per worker: the workers already use every core.
+        cv2.setNumThreads(1)
     sim = simulate_session(job.plan, job.params)
     root = Path(job.root)
     if job.part == "mocap":

@@ -21,10 +21,11 @@ from gazelog.simulate.handover_session import TIME_ZONE, SessionSim, interp_quat
 from gazelog.simulate.handover_study_file import study_file_for
 from gazelog.simulate.motive_csv import MotiveRigidBody, write_motive_csv
 from gazelog.simulate.params import MOCAP_RATE_HZ, HandoverParams
-from gazelog.simulate.plan import Scale, SessionPlan
+from gazelog.simulate.plan import SessionPlan
 from gazelog.simulate.player_export import ExportBlink, ExportFixation, write_player_export
 from gazelog.simulate.pupil_files import write_pupil_recording
 from gazelog.simulate.render import WorldRenderer
+from gazelog.simulate.runner import Scale
 from gazelog.simulate.truth import vector_columns, write_json, write_table
 from gazelog.studyfile import STUDY_FILE_NAME, write_study_file
 from gazelog.timebase import NS_PER_S

@@ -6,7 +6,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from gazelog.simulate.handover_session import TIME_ZONE
-from gazelog.simulate.plan import Scale, SessionPlan
+from gazelog.simulate.plan import SessionPlan
+from gazelog.simulate.runner import Scale
 from gazelog.studyfile import (
     Action,
     BodyRole,

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from datetime import datetime
-from enum import Enum
 from pathlib import Path
 from zoneinfo import ZoneInfo
 
@@ -30,7 +29,7 @@ from gazelog.simulate import haptic_layout as layout
 from gazelog.simulate import vr_log as V
 from gazelog.simulate.clocks import TrueClock
 from gazelog.simulate.haptic_motion import SessionMotion, SessionPlan, draw_participant, plan_session, synthesize
-from gazelog.simulate.runner import Progress, no_progress, output_folder, run_parallel
+from gazelog.simulate.runner import Progress, Scale, no_progress, output_folder, run_parallel
 from gazelog.simulate.truth import vector_columns, write_json, write_table
 from gazelog.timebase import NS_PER_MS, NS_PER_S
 
@@ -49,18 +48,6 @@ SMALL_TRAJECTORIES = ("P1-P16", "P7-P16", "P1-P13", "P13-P16")
 PAPER_PARTICIPANTS = 3
 #: At ``paper`` scale one participant (drawn from the seed) skips one trajectory of each length: 14 + 14 + 11 = 39.
 PAPER_SKIPPED_PER_CLASS = 1
-
-
-class Scale(Enum):
-    SMALL = "small"
-    PAPER = "paper"
-
-    @classmethod
-    def parse(cls, value: str) -> Scale:
-        try:
-            return cls(value)
-        except ValueError:
-            raise UsageError(f"unknown scale {value!r}: expected one of {', '.join(s.value for s in cls)}") from None
 
 
 @dataclass(frozen=True)

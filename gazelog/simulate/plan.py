@@ -15,21 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gazelog.errors import UsageError
 from gazelog.simulate import params as P
+from gazelog.simulate.runner import Scale
 from gazelog.simulate.scene import CUP_FILLS
-
-
-class Scale(enum.Enum):
-    SMALL = "small"
-    PAPER = "paper"
-
-    @classmethod
-    def parse(cls, value: str) -> Scale:
-        try:
-            return cls(value)
-        except ValueError:
-            raise UsageError(f"unknown scale {value!r}: expected one of {', '.join(s.value for s in cls)}") from None
 
 
 class Action(enum.Enum):

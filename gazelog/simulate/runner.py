@@ -3,6 +3,8 @@ that appears complete or not at all."""
 
 from __future__ import annotations
 
+import enum
+import multiprocessing
 import os
 import shutil
 import tempfile
@@ -19,6 +21,20 @@ R = TypeVar("R")
 
 #: ``progress(stage, done, total)``: called with ``done == 0`` first and ``done == total`` last.
 Progress = Callable[[str, int, int], None]
+
+
+class Scale(enum.Enum):
+    """How big a simulated study is: ``small`` (a quick look) or ``paper`` (the paper's design)."""
+
+    SMALL = "small"
+    PAPER = "paper"
+
+    @classmethod
+    def parse(cls, value: str) -> Scale:
+        try:
+            return cls(value)
+        except ValueError:
+            raise UsageError(f"unknown scale {value!r}: expected one of {', '.join(s.value for s in cls)}") from None
 
 
 def no_progress(stage: str, done: int, total: int) -> None:
@@ -55,7 +71,10 @@ def run_parallel(
             progress(stage, i + 1, n)
         return out
     results: dict[int, R] = {}
-    with ProcessPoolExecutor(max_workers=min(jobs, n)) as pool:
+    # Spawned, not forked, workers: a fork copies locks that the parent's threads (OpenCV's,
+    # Arrow's pools, a test runner's) may hold at that instant, and the child then hangs.
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(jobs, n), mp_context=context) as pool:
         pending: dict[Future[R], int] = {pool.submit(fn, item): i for i, item in enumerate(items)}
         try:
             while pending:

@@ -30,7 +30,7 @@ STUD_PITCH_M = 0.008
 PAINTS: tuple[Colour, ...] = ((200, 214, 222), (214, 212, 200), (190, 205, 200), (218, 220, 221), (180, 200, 220))
 
 
-def noise(rng: np.random.Generator, h: int, w: int, cell_px: float, aspect: float = 1.0) -> F32:
+def noise(rng: np.random.Generator, h: int, w: int, cell_px: float, *, aspect: float = 1.0) -> F32:
     """Smooth noise of about unit standard deviation with features ``cell_px`` (x ``aspect`` along x) apart."""
     gh = max(2, int(h / cell_px) + 2)
     gw = max(2, int(w / (cell_px * aspect)) + 2)
@@ -38,11 +38,11 @@ def noise(rng: np.random.Generator, h: int, w: int, cell_px: float, aspect: floa
     return np.asarray(cv2.resize(g, (w, h), interpolation=cv2.INTER_CUBIC), dtype=np.float32)
 
 
-def fbm(rng: np.random.Generator, h: int, w: int, cell_px: float, octaves: int = 3, aspect: float = 1.0) -> F32:
+def fbm(rng: np.random.Generator, h: int, w: int, cell_px: float, *, octaves: int = 3, aspect: float = 1.0) -> F32:
     out = np.zeros((h, w), np.float32)
     amp = 1.0
     for _ in range(octaves):
-        out += amp * noise(rng, h, w, max(cell_px, 1.0), aspect)
+        out += amp * noise(rng, h, w, max(cell_px, 1.0), aspect=aspect)
         cell_px /= 2.0
         amp *= 0.6
     return out
@@ -50,8 +50,8 @@ def fbm(rng: np.random.Generator, h: int, w: int, cell_px: float, octaves: int =
 
 def add_luma(img: Image, delta: F32) -> Image:
     """``img`` plus a grey-level field (saturated)."""
-    out = img.astype(np.float32) + delta[:, :, None]
-    return np.clip(out, 0, 255).astype(np.uint8)
+    out: Image = np.clip(img.astype(np.float32) + delta[:, :, None], 0, 255).astype(np.uint8)
+    return out
 
 
 def _colour(rng: np.random.Generator, lo: int = 30, hi: int = 230) -> Colour:
@@ -64,8 +64,9 @@ def _jitter(c: Colour, rng: np.random.Generator, amount: int) -> Colour:
     return (int(np.clip(c[0] + d[0], 0, 255)), int(np.clip(c[1] + d[1], 0, 255)), int(np.clip(c[2] + d[2], 0, 255)))
 
 
-def _text_lines(img: Image, rng: np.random.Generator, x0: int, y0: int, x1: int, y1: int, ink: Colour) -> None:
-    """Rows of word-like bars."""
+def _text_lines(img: Image, rng: np.random.Generator, box: tuple[int, int, int, int], ink: Colour) -> None:
+    """Rows of word-like bars in ``box`` (x0, y0, x1, y1)."""
+    x0, y0, x1, y1 = box
     line_h = max(2, int(rng.integers(4, 9)))
     y = y0
     while y + line_h < y1:
@@ -99,7 +100,7 @@ def poster(rng: np.random.Generator, h: int, w: int) -> Image:
     else:  # a scientific poster or a chart
         img[:] = _jitter((235, 235, 235), rng, 15)
         cv2.rectangle(img, (0, 0), (w, h // 7), _colour(rng, 20, 160), -1)
-        _text_lines(img, rng, m, m, w - m, h // 7 - m, (245, 245, 245))
+        _text_lines(img, rng, (m, m, w - m, h // 7 - m), (245, 245, 245))
         cols = int(rng.integers(1, 4))
         cw = (w - m) // cols
         for k in range(cols):
@@ -111,7 +112,7 @@ def poster(rng: np.random.Generator, h: int, w: int) -> Image:
                 pts = np.stack([np.linspace(xa + 2, xb - m - 2, 12), rng.uniform(ya + 2, fb - 2, 12)], 1)
                 cv2.polylines(img, [pts.astype(np.int32)], False, _colour(rng, 0, 200), 2, cv2.LINE_AA)
                 ya = fb + m
-            _text_lines(img, rng, xa, ya, xb - m, h - m, (40, 40, 40))
+            _text_lines(img, rng, (xa, ya, xb - m, h - m), (40, 40, 40))
     cv2.rectangle(img, (0, 0), (w - 1, h - 1), (250, 250, 250), max(1, m // 2))
     return img
 
@@ -146,11 +147,13 @@ def shelf(rng: np.random.Generator, h: int, w: int) -> Image:
 
 def door(rng: np.random.Generator, h: int, w: int) -> Image:
     base = _jitter((70, 110, 150), rng, 25)
-    img = add_luma(np.full((h, w, 3), base, np.uint8), 10 * noise(rng, h, w, 40.0, 0.15))
+    img = add_luma(np.full((h, w, 3), base, np.uint8), 10 * noise(rng, h, w, 40.0, aspect=0.15))
     f = max(2, w // 14)
     cv2.rectangle(img, (0, 0), (w - 1, h - 1), (235, 235, 235), f)
     for y0, y1 in ((0.08, 0.45), (0.55, 0.92)):
-        cv2.rectangle(img, (3 * f, int(y0 * h)), (w - 3 * f, int(y1 * h)), (base[0] - 25, base[1] - 25, base[2] - 25), 2)
+        cv2.rectangle(
+            img, (3 * f, int(y0 * h)), (w - 3 * f, int(y1 * h)), (base[0] - 25, base[1] - 25, base[2] - 25), 2
+        )
     cv2.circle(img, (w - 3 * f, int(0.5 * h)), max(2, f), (180, 180, 185), -1, cv2.LINE_AA)
     return img
 
@@ -184,13 +187,14 @@ def whiteboard(rng: np.random.Generator, h: int, w: int) -> Image:
 
 def pinboard(rng: np.random.Generator, h: int, w: int) -> Image:
     cork = np.array([95, 140, 185], np.float32) + 25 * noise(rng, h, w, 1.5)[:, :, None]
-    img = np.clip(cork, 0, 255).astype(np.uint8)
+    img: Image = np.clip(cork, 0, 255).astype(np.uint8)
     for _ in range(int(rng.integers(6, 14))):
         s = int(rng.integers(max(4, w // 10), max(5, w // 4)))
         cx, cy = float(rng.uniform(s, w - s)), float(rng.uniform(s, h - s))
         box = cv2.boxPoints(((cx, cy), (float(s), float(s * rng.uniform(0.7, 1.4))), float(rng.uniform(-15, 15))))
         cv2.fillConvexPoly(img, box.astype(np.int32), _colour(rng, 150, 255), cv2.LINE_AA)
-        _text_lines(img, rng, int(cx - s / 3), int(cy - s / 3), int(cx + s / 3), int(cy + s / 3), (60, 60, 60))
+        text = (int(cx - s / 3), int(cy - s / 3), int(cx + s / 3), int(cy + s / 3))
+        _text_lines(img, rng, text, (60, 60, 60))
         cv2.circle(img, (int(cx), int(cy - s / 2.5)), 2, _colour(rng), -1)
     cv2.rectangle(img, (0, 0), (w - 1, h - 1), (60, 80, 110), max(2, w // 50))
     return img
@@ -253,13 +257,13 @@ def wall(rng: np.random.Generator, width_m: float, height_m: float, texel_m: flo
             img[ry0:ry1, rx0:rx1] = (225, 228, 230)
             for xx in range(rx0, rx1, max(2, round(0.04 * px))):
                 cv2.line(img, (xx, ry0), (xx, ry1), (170, 172, 175), 1)
-        x += iw + round(float(rng.uniform(0.25, 0.9)) * px)
+        x += iw + round(float(rng.uniform(0.15, 0.6)) * px)
         if rng.random() < 0.25 and x + round(0.4 * px) < w:  # a clock or a socket in the gap
             clock(img, rng, x - round(0.12 * px), v(2.2), round(0.12 * px))
     # Skirting board, plaster and fine noise everywhere.
     cv2.rectangle(img, (0, v(0.1)), (w, h), _jitter((200, 200, 200), rng, 50), -1)
     cv2.line(img, (0, v(0.1)), (w, v(0.1)), (90, 90, 90), 1)
-    luma = 7.0 * fbm(rng, h, w, 6.0, 3) + 3.0 * rng.standard_normal((h, w)).astype(np.float32)
+    luma = 7.0 * fbm(rng, h, w, 6.0, octaves=3) + 3.0 * rng.standard_normal((h, w)).astype(np.float32)
     luma += np.linspace(8, -8, h, dtype=np.float32)[:, None]  # lighter near the ceiling lights
     return add_luma(img, luma)
 
@@ -277,17 +281,17 @@ def floor(rng: np.random.Generator, w: int, h: int) -> Image:
                 tone = base * rng.uniform(0.8, 1.15)
                 img[r0 : r0 + pw, max(0, x) : max(0, x + length)] = tone
                 x += length
-        img += 12 * fbm(rng, h, w, 8.0, 2, aspect=8.0)[:, :, None]
+        img += 12 * fbm(rng, h, w, 8.0, octaves=2, aspect=8.0)[:, :, None]
         out = np.clip(img, 0, 255).astype(np.uint8)
         for r0 in range(0, h, pw):
             cv2.line(out, (0, r0), (w, r0), (40, 60, 80), 1)
     elif kind == 1:  # carpet tiles, 0.5 m
-        base = _jitter((110, 105, 100), rng, 30)
+        carpet = _jitter((110, 105, 100), rng, 30)
         out = np.empty((h, w, 3), np.uint8)
         t = 62
         for r0 in range(0, h, t):
             for c0 in range(0, w, t):
-                out[r0 : r0 + t, c0 : c0 + t] = _jitter(base, rng, 12)
+                out[r0 : r0 + t, c0 : c0 + t] = _jitter(carpet, rng, 12)
         out = add_luma(out, 14 * rng.standard_normal((h, w)).astype(np.float32) + 6 * noise(rng, h, w, 3.0))
     else:  # speckled vinyl with a tile grid
         out = np.full((h, w, 3), _jitter((175, 180, 185), rng, 25), np.uint8)
@@ -328,7 +332,7 @@ def table_top(rng: np.random.Generator, texel_m: float = TABLE_TEXEL_M) -> Image
     light wood grain, tape rings at every cup place and a tape line down the middle."""
     w, h = round(2 * S.TABLE_HALF_WIDTH_M / texel_m), round(2 * S.TABLE_HALF_DEPTH_M / texel_m)
     base = np.array(_jitter((120, 170, 205), rng, 15), np.float32)
-    grain = 14 * fbm(rng, h, w, 10.0, 3, aspect=10.0) + 9 * noise(rng, h, w, 2.5, aspect=5.0)
+    grain = 14 * fbm(rng, h, w, 10.0, octaves=3, aspect=10.0) + 9 * noise(rng, h, w, 2.5, aspect=5.0)
     grain += 7 * noise(rng, h, w, 6.0, aspect=1.5)  # blotches: texture along the grain too
     img = np.clip(base[None, None, :] + grain[:, :, None] * np.array([0.7, 0.9, 1.0], np.float32), 0, 255)
     out = add_luma(img.astype(np.uint8), 3.0 * rng.standard_normal((h, w)).astype(np.float32))
@@ -347,7 +351,9 @@ def table_top(rng: np.random.Generator, texel_m: float = TABLE_TEXEL_M) -> Image
     return out
 
 
-def baseplate(colour: Colour, size_m: float, stud_pitch_m: float = STUD_PITCH_M, texel_m: float = PLATE_TEXEL_M) -> Image:
+def baseplate(
+    colour: Colour, size_m: float, stud_pitch_m: float = STUD_PITCH_M, texel_m: float = PLATE_TEXEL_M
+) -> Image:
     """A LEGO baseplate: flat colour with a grid of studs."""
     n = round(size_m / texel_m)
     out = np.full((n, n, 3), colour, np.uint8)
