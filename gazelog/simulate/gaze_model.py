@@ -153,8 +153,9 @@ class _Process:
     def outlier_point(self) -> FloatArray:
         """A point on the room's walls, well away from the table and the partner."""
         rng = self.rng
-        yaw = float(rng.choice([-1.0, 1.0]) * rng.uniform(np.radians(32), np.radians(60)))
-        pitch = float(rng.uniform(np.radians(-12), np.radians(25)))
+        gp = self.p.gaze
+        yaw = float(rng.choice([-1.0, 1.0]) * np.radians(rng.uniform(*gp.outlier_yaw_deg)))
+        pitch = float(np.radians(rng.uniform(*gp.outlier_pitch_deg)))
         fwd = Rotation.from_euler("z", self.side.yaw_rad + yaw).apply([np.cos(pitch), 0.0, np.sin(pitch)])
         origin = self.side.eyes
         limits = np.array([S.ROOM_HALF_DEPTH_M, S.ROOM_HALF_WIDTH_M])
@@ -186,7 +187,7 @@ class _Process:
             tgt = self.target(cue, mine, theirs)
             mean = gp.dwell_mean_s[cue]
             dwell = int(self.rng.gamma(gp.dwell_shape, mean / gp.dwell_shape) * 1e9)
-            stop = min(t + max(dwell, 60_000_000), end)
+            stop = min(t + max(dwell, int(gp.min_fixation_s * 1e9)), end)
             if k_forced < len(forced) and forced[k_forced][0] < stop:
                 stop = max(forced[k_forced][0] - 45_000_000, t + 30_000_000)
             fixations.append(Fixation(t, stop, cue, tgt))

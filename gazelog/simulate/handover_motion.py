@@ -161,7 +161,7 @@ class _Builder:
         kind, slot = self.place[cup]
         dest_kind = "final" if kind == "start" else "start"
         src, dst = self.cup_base(cup), side.slot(dest_kind, slot)
-        t_reach = t_start + _ns(float(rng.uniform(0.1, 0.3)))
+        t_reach = t_start + _ns(_u(rng, p.eye_hand_lead_s))
         t_grasp = self.move(who, t_reach, _u(rng, p.reach_s), grasp_point(side, src))
         t_transport = t_grasp + _ns(_u(rng, p.grasp_s))
         slow = p.fill_slowdown[fill]
@@ -186,7 +186,7 @@ class _Builder:
         cup = giver * 3 + S.CUP_FILLS.index(fill)
         src = self.cup_base(cup)
         meet_base = gs.handover_point - np.array([0.0, 0.0, GRASP_HEIGHT_M]) - GRASP_DISTANCE_M * gs.forward
-        t_reach = t_start + _ns(float(rng.uniform(0.1, 0.3)))
+        t_reach = t_start + _ns(_u(rng, p.eye_hand_lead_s))
         t_grasp = self.move(giver, t_reach, _u(rng, p.reach_s), grasp_point(gs, src))
         t_transport = t_grasp + _ns(_u(rng, p.grasp_s))
         slow = p.fill_slowdown[fill]
@@ -194,7 +194,7 @@ class _Builder:
         t_held_out = self.move(giver, t_transport, _u(rng, p.transport_s) * slow, grasp_point(gs, meet_base), arc)
         # The receiver reacts to the transport and reaches the cup's far side just after it stops.
         t_rx = max(t_transport + _ns(_u(rng, p.receiver_reaction_s)), self.free_at[rx])
-        t_meet = max(t_held_out + _ns(float(rng.uniform(0.05, 0.25))), t_rx + _ns(0.6))
+        t_meet = max(t_held_out + _ns(_u(rng, p.receiver_arrival_s)), t_rx + _ns(p.reach_min_s))
         rx_grasp = grasp_point(rs, meet_base, toward=gs.forward)
         self.move(rx, t_rx, (t_meet - t_rx) / NS_PER_S, rx_grasp)
         t_release = t_meet + _ns(_u(rng, p.joint_hold_s))
@@ -205,7 +205,7 @@ class _Builder:
         self.received[rx] += 1
         self.place[cup] = ("received", slot)
         dst = rs.slot("received", slot)
-        rx_t_move = t_release + _ns(float(rng.uniform(0.05, 0.15)))
+        rx_t_move = t_release + _ns(_u(rng, p.receiver_carry_delay_s))
         rx_release = self.move(rx, rx_t_move, _u(rng, p.transport_s) * slow, grasp_point(rs, dst), arc)
         rx_stop = rx_release + _ns(_u(rng, p.release_s))
         self.move(rx, rx_stop, _u(rng, p.return_s), rs.hand_rest)
@@ -324,7 +324,7 @@ def build_motion(
     heads = np.stack(
         [
             S.SIDES[w].eyes
-            + 0.12 * (palms[:, w] - S.SIDES[w].hand_rest) * np.array([1.0, 1.0, 0.3])
+            + params.motion.head_lean * (palms[:, w] - S.SIDES[w].hand_rest) * np.array([1.0, 1.0, 0.3])
             + _smooth_noise(rng, len(grid), 3, params.motion.head_sway_m, 241)
             for w in (0, 1)
         ],

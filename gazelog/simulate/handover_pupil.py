@@ -104,7 +104,7 @@ def simulate_pupil(sim: SessionSim, who: int, params: HandoverParams, camera: Wo
 
     # Capture's pairing: binocular when both pupils are confident, else one monocular datum each.
     len(eye0_dev)
-    both = (conf[0] >= 0.6) & (conf[1] >= 0.6)
+    both = (conf[0] >= gp.binocular_confidence) & (conf[1] >= gp.binocular_confidence)
     base = [np.stack([np.flatnonzero(both), np.flatnonzero(both)], axis=1)]
     mono = np.flatnonzero(~both)
     base.append(np.stack([mono, np.full(len(mono), -1)], axis=1))
@@ -129,7 +129,7 @@ def simulate_pupil(sim: SessionSim, who: int, params: HandoverParams, camera: Wo
     g_cam = r_cam.inv().apply(g_world - cam_p)
     calib = Rotation.from_rotvec(ps.calibration_error_rotvec)
     noise = _small_rotations(rng, len(g_cam), gp.measurement_noise_deg)
-    depth = np.clip(1.0 + rng.normal(0.0, 0.12, len(g_cam)), 0.6, 1.6)
+    depth = np.clip(1.0 + rng.normal(0.0, gp.depth_error, len(g_cam)), 0.6, 1.6)
     reported = (noise * calib).apply(g_cam) * depth[:, None]
     norm_pos = camera.norm_pos(camera.project(reported))
     mount_r = Rotation.from_quat(ps.mount.q_xyzw)
@@ -149,7 +149,7 @@ def simulate_pupil(sim: SessionSim, who: int, params: HandoverParams, camera: Wo
 
     gi = nearest_index(grid, gaze_ref)
     wi = nearest_index(grid, world_ref)
-    annotations, ann_ns = _annotations(sim, who, rng, clock)
+    annotations, ann_ns = _annotations(sim, who, rng, clock, gp.hotkey_delay_s)
     rec = PupilRecording(
         recording_name=f"{sim.plan.session_id}_{pid}",
         recording_uuid=str(uuid.UUID(bytes=rng.bytes(16), version=4)),
@@ -199,16 +199,16 @@ Annotations = tuple[tuple[float, str, float, dict[str, object]], ...]
 
 
 def _annotations(
-    sim: SessionSim, who: int, rng: np.random.Generator, clock: TrueClock
+    sim: SessionSim, who: int, rng: np.random.Generator, clock: TrueClock, delay_s: tuple[float, float]
 ) -> tuple[Annotations, tuple[tuple[int, str], ...]]:
-    """An experimenter presses a hotkey when an action starts and when it ends (0.15-0.6 s late)."""
+    """An experimenter presses a hotkey when an action starts and when it ends, a little late."""
     out: list[tuple[float, str, float, dict[str, object]]] = []
     truth: list[tuple[int, str]] = []
     for tr in sim.motion.trials:
         if tr.participant != who:
             continue
         for t, label in ((tr.start_ns, ANNOTATION_LABELS[tr.action]), (tr.stop_ns, END_LABEL)):
-            pressed = t + int(rng.uniform(0.15, 0.6) * NS_PER_S)
+            pressed = t + int(rng.uniform(*delay_s) * NS_PER_S)
             truth.append((pressed, label))
             out.append((float(_to_s(clock.to_device([pressed]))[0]), label, 0.0, {}))
     return tuple(out), tuple(truth)

@@ -51,11 +51,10 @@ def head_orientation(
     yaw = (yaw + np.pi) % (2 * np.pi) - np.pi
     pitch = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1]))
     dt = 1.0 / SIM_RATE_HZ
-    # Heads rest slightly bowed towards the table; they follow a fraction of each gaze shift.
-    # The eyes rarely rotate more than ~30 degrees in the head: beyond that the head makes up the rest.
-    head_yaw = np.sign(yaw) * np.maximum(params.head_yaw_gain * np.abs(yaw), np.abs(yaw) - np.radians(30.0))
-    head_pitch = np.sign(pitch) * np.maximum(params.head_pitch_gain * np.abs(pitch), np.abs(pitch) - np.radians(25.0))
-    target = np.stack([head_yaw, head_pitch - np.radians(8.0)], axis=1)
+    max_yaw, max_pitch = np.radians(params.eye_in_head_max_yaw_deg), np.radians(params.eye_in_head_max_pitch_deg)
+    head_yaw = np.sign(yaw) * np.maximum(params.head_yaw_gain * np.abs(yaw), np.abs(yaw) - max_yaw)
+    head_pitch = np.sign(pitch) * np.maximum(params.head_pitch_gain * np.abs(pitch), np.abs(pitch) - max_pitch)
+    target = np.stack([head_yaw, head_pitch - np.radians(params.head_rest_pitch_down_deg)], axis=1)
     lagged = first_order_lag(target, dt, params.head_tau_s, params.head_delay_s)
     n = len(d)
     width = 241

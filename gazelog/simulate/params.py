@@ -101,6 +101,20 @@ class MotionParams:
     head_tau_s: float = 0.16
     head_yaw_gain: float = 0.55
     head_pitch_gain: float = 0.45
+    #: The eyes rarely turn more than this in the head; beyond it the head makes up the rest (Freedman 2008).
+    eye_in_head_max_yaw_deg: float = 30.0
+    eye_in_head_max_pitch_deg: float = 25.0
+    #: Heads rest bowed this much towards the table.
+    head_rest_pitch_down_deg: float = 8.0
+    #: The head leans towards the reaching hand by this fraction of the hand's displacement.
+    head_lean: float = 0.12
+    #: The hand starts this long after the eyes land on the cup ("eyes lead the hand", Land & Hayhoe 2001).
+    eye_hand_lead_s: tuple[float, float] = (0.10, 0.30)
+    #: The receiver's hand arrives this long after the giver's hand stops, and reaches for at least reach_min_s.
+    receiver_arrival_s: tuple[float, float] = (0.05, 0.25)
+    reach_min_s: float = 0.6
+    #: The receiver starts carrying the cup away this long after the giver lets go.
+    receiver_carry_delay_s: tuple[float, float] = (0.05, 0.15)
     #: Slow postural sway of the head (metres, radians), smoothed noise.
     head_sway_m: float = 0.006
     head_roll_sd_rad: float = 0.02
@@ -115,7 +129,7 @@ class GazeParams:
     dwell_mean_s: Mapping[GazeCue, float] = field(
         default_factory=lambda: FrozenMap(
             {
-                C.CUP: 0.33,
+                C.CUP: 0.31,
                 C.OWN_HAND: 0.22,
                 C.FACE: 0.34,
                 C.OTHER_HAND: 0.36,
@@ -147,6 +161,18 @@ class GazeParams:
     confidence_blink: tuple[float, float] = (0.0, 0.35)
     #: How far the gaze lands from a target's centre, as a fraction of its size.
     target_spread: float = 0.45
+    #: Outlier fixations: somewhere on the walls, this far to either side and up or down (degrees),
+    #: well away from the table and the partner.
+    outlier_yaw_deg: tuple[float, float] = (32.0, 60.0)
+    outlier_pitch_deg: tuple[float, float] = (-12.0, 25.0)
+    #: The shortest fixation (the dwell distribution's floor), seconds.
+    min_fixation_s: float = 0.06
+    #: Capture pairs two pupils into binocular gaze only when both are at least this confident.
+    binocular_confidence: float = 0.6
+    #: Relative error of the depth of Pupil's gaze_point_3d (vergence-based depth is poor).
+    depth_error: float = 0.12
+    #: The experimenter presses an annotation hotkey this long after an action starts or ends.
+    hotkey_delay_s: tuple[float, float] = (0.15, 0.6)
 
 
 @dataclass(frozen=True)
@@ -184,7 +210,7 @@ class HandoverGaze:
         default_factory=lambda: FrozenMap({"empty": 0.40, "half": 0.38, "full": 0.36})
     )
     own_hand: float = 0.09
-    other_cup: float = 0.006
+    other_cup: float = 0.003
     outlier: float = 0.008
 
 
