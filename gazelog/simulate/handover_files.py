@@ -114,7 +114,9 @@ def write_pupil_and_truth(
         for a, b in _runs(sim.participants[who].gaze.blink):
             t = clock.to_device_s(grid[[a, min(b, len(grid) - 1)]])
             blinks.append(ExportBlink(float(t[0]), float(t[1]), float(brng.uniform(0.5, 0.95))))
-        export_time = datetime.fromtimestamp(sim.stop_ns / NS_PER_S) + timedelta(days=3, hours=2)
+        # Exported in Player three days later, on the lab's local clock (whatever the machine running this).
+        local = datetime.fromtimestamp(sim.stop_ns / NS_PER_S, ZoneInfo(TIME_ZONE)).replace(tzinfo=None)
+        export_time = local + timedelta(days=3, hours=2)
         write_player_export(
             folder / "exports" / "000",
             ps.recording,
