@@ -277,6 +277,11 @@ def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]
     print(line)
 
 
+def baseline_row(label: str, st: Stats, ours_s: float) -> list[str]:
+    """A RESULT_HEADER row for a baseline: its mean time and how much faster ours (``ours_s``) is."""
+    return [label, fmt_s(st.mean), fmt_s(st.cpu_mean), "-", fmt_s(st.mean), fmt_ratio(speedup(st.mean, ours_s)), "-"]
+
+
 RESULT_HEADER = ("metric", "measured", "cpu", "target", "baseline", "speedup", "verdict")
 
 

@@ -206,33 +206,9 @@ def main() -> None:
             "-",
             "-",
         ],
-        [
-            "raw mcap window, no decode (ref.)",
-            C.fmt_s(st_raw.mean),
-            C.fmt_s(st_raw.cpu_mean),
-            "-",
-            C.fmt_s(st_raw.mean),
-            C.fmt_ratio(C.speedup(st_raw.mean, st_ours.mean)),
-            "-",
-        ],
-        [
-            "raw mcap window, summary cached (ref.)",
-            C.fmt_s(st_cached.mean),
-            C.fmt_s(st_cached.cpu_mean),
-            "-",
-            C.fmt_s(st_cached.mean),
-            C.fmt_ratio(C.speedup(st_cached.mean, st_ours.mean)),
-            "-",
-        ],
-        [
-            "rosbags Reader window + deserialize",
-            C.fmt_s(st_ros.mean),
-            C.fmt_s(st_ros.cpu_mean),
-            "-",
-            C.fmt_s(st_ros.mean),
-            C.fmt_ratio(C.speedup(st_ros.mean, st_ours.mean)),
-            "-",
-        ],
+        C.baseline_row("raw mcap window, no decode (ref.)", st_raw, st_ours.mean),
+        C.baseline_row("raw mcap window, summary cached (ref.)", st_cached, st_ours.mean),
+        C.baseline_row("rosbags Reader window + deserialize", st_ros, st_ours.mean),
     ]
     if scan is not None:
         rows.append(

@@ -14,8 +14,6 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from gazelog.formats.mcap_io import CameraIntrinsics
-
 FloatArray = npt.NDArray[np.float64]
 
 #: Head-body axes (X forward, Y left, Z up) written in camera axes (X right, Y down, Z forward):
@@ -100,13 +98,3 @@ class WorldCamera:
                 "cam_type": "radial",
             },
         }
-
-    def ros_intrinsics(self) -> CameraIntrinsics:
-        k = self._k
-        return CameraIntrinsics(
-            self.width_px,
-            self.height_px,
-            (tuple(k[0]), tuple(k[1]), tuple(k[2])),
-            tuple(self.dist_coefs),
-            "plumb_bob",
-        )

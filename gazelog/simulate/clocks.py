@@ -12,6 +12,7 @@ the converters estimate, so an estimate can be compared with it directly.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -29,20 +30,19 @@ class TrueClock:
     drift_ppm: float
     description: str = ""
 
+    @cached_property
+    def _model(self) -> ClockModel:
+        return self.clock_model(np.iinfo(np.int64).min // 2, np.iinfo(np.int64).max // 2)
+
     def to_device(self, t_ref_ns: npt.ArrayLike) -> IntArray:
-        rel = np.asarray(t_ref_ns, dtype=np.int64) - self.ref_epoch_ns
-        corr = np.rint(rel.astype(np.float64) * (self.drift_ppm * 1e-6)).astype(np.int64)
-        out: IntArray = self.device_epoch_ns + rel + corr
-        return out
+        return self._model.to_device(t_ref_ns)
 
     def to_reference(self, t_device_ns: npt.ArrayLike) -> IntArray:
-        return self.clock_model(np.iinfo(np.int64).min // 2, np.iinfo(np.int64).max // 2).to_sync(t_device_ns)
+        return self._model.to_sync(t_device_ns)
 
     def to_device_s(self, t_ref_ns: npt.ArrayLike) -> npt.NDArray[np.float64]:
-        """Device time in float seconds (Pupil's timestamps), keeping ns precision relative to the epoch."""
-        d = self.to_device(t_ref_ns)
-        out: npt.NDArray[np.float64] = (d // 1_000_000_000).astype(np.float64) + (d % 1_000_000_000) / 1e9
-        return out
+        """Device time in float seconds (Pupil's timestamps)."""
+        return ns_to_seconds_exact(self.to_device(t_ref_ns))
 
     def clock_model(self, start_ns: int, stop_ns: int) -> ClockModel:
         """The device-to-reference mapping as a one-segment clock model valid over ``[start_ns, stop_ns)``."""
@@ -62,3 +62,14 @@ class TrueClock:
             method="truth",
             description=self.description,
         )
+
+
+def ns_to_seconds_exact(t_ns: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """int64 ns to float64 seconds, whole seconds and the ns remainder converted apart.
+
+    A device file stores float seconds; splitting keeps the sub-microsecond part that a
+    plain division of a large ns count would round away.
+    """
+    t = np.asarray(t_ns, dtype=np.int64)
+    out: npt.NDArray[np.float64] = (t // 1_000_000_000).astype(np.float64) + (t % 1_000_000_000) / 1e9
+    return out

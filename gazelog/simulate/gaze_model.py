@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 from gazelog.cues import GazeCue
 from gazelog.simulate import scene as S
 from gazelog.simulate.handover_motion import Activity, SessionMotion
-from gazelog.simulate.kinematics import min_jerk
+from gazelog.simulate.kinematics import min_jerk, smooth_noise
 from gazelog.simulate.params import HandoverParams
 
 FloatArray = npt.NDArray[np.float64]
@@ -177,12 +177,12 @@ class _Process:
         prev_point = self.side.puzzle_centre
         k_forced = 0
         while t < end:
-            w, mine, theirs = self.weights(t)
             if k_forced < len(forced) and forced[k_forced][0] <= t + 30_000_000:
                 t, cue = max(t, forced[k_forced][0]), forced[k_forced][1]
-                w, mine, theirs = self.weights(t)
+                _, mine, theirs = self.weights(t)
                 k_forced += 1
             else:
+                w, mine, theirs = self.weights(t)
                 cue = _choose(self.rng, w)
             tgt = self.target(cue, mine, theirs)
             mean = gp.dwell_mean_s[cue]
@@ -227,17 +227,8 @@ class _Process:
         for b0 in np.flatnonzero(self.rng.random(n) < rate * dt_s):
             blink[b0 : b0 + int(self.rng.uniform(*gp.blink_s) / dt_s)] = True
         cue[blink] = CUE_CODE[GazeCue.NO_GAZE]
-        jitter = _jitter(self.rng, n, np.radians(gp.jitter_deg))
+        jitter = smooth_noise(self.rng, n, 3, float(np.radians(gp.jitter_deg)), 13)
         return GazeTruth(tuple(fixations), fix, cue, blink, jitter)
-
-
-def _jitter(rng: np.random.Generator, n: int, sd_rad: float) -> FloatArray:
-    width = 13
-    kernel = np.hanning(width)
-    kernel /= np.sqrt((kernel**2).sum())
-    raw = rng.normal(size=(n + width, 3))
-    out = np.stack([np.convolve(raw[:, d], kernel, mode="valid")[:n] for d in range(3)], axis=1)
-    return np.asarray(out * sd_rad, dtype=np.float64)
 
 
 def _angle_deg(a: FloatArray, b: FloatArray) -> float:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -94,7 +95,7 @@ def simulate_handover(
         ]
         results = run_parallel(_run_job, work, jobs=jobs, progress=progress, stage="simulate handover sessions")
         mocap = {job.plan.session_id: r for job, r in zip(work, results, strict=True) if job.part == "mocap"}
-        sessions = [simulate_session_summary(pl) for pl in plans]
+        sessions = [_plan_json(pl) for pl in plans]
         F.write_study_toml(staging, plans, mocap, scale=sc, seed=seed, player_export=player_export)
         write_json(
             staging / "truth" / "study.json",
@@ -117,7 +118,7 @@ def simulate_handover(
     )
 
 
-def simulate_session_summary(plan: SessionPlan) -> dict[str, Any]:
+def _plan_json(plan: SessionPlan) -> dict[str, Any]:
     return {
         "id": plan.session_id,
         "pair": plan.pair,
@@ -133,7 +134,7 @@ def simulate_session_summary(plan: SessionPlan) -> dict[str, Any]:
 
 def _params_json(params: HandoverParams) -> dict[str, Any]:
     def conv(v: Any) -> Any:
-        if isinstance(v, dict) or hasattr(v, "items"):
+        if isinstance(v, Mapping):
             return {getattr(k, "value", k): conv(x) for k, x in v.items()}
         if isinstance(v, tuple | list):
             return [conv(x) for x in v]

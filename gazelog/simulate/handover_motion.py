@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from gazelog.frames import canonical_hemisphere
 from gazelog.simulate import scene as S
-from gazelog.simulate.kinematics import grid_ns, reach
+from gazelog.simulate.kinematics import grid_ns, reach, smooth_noise
 from gazelog.simulate.params import SIM_RATE_HZ, HandoverParams
 from gazelog.simulate.plan import Action, SessionPlan
 from gazelog.timebase import NS_PER_S
@@ -243,14 +243,6 @@ def _palm_track(moves: list[Move], rest: FloatArray, t: IntArray) -> FloatArray:
     return out
 
 
-def _smooth_noise(rng: np.random.Generator, n: int, dims: int, sd: float, width: int) -> FloatArray:
-    kernel = np.hanning(width)
-    kernel /= np.sqrt((kernel**2).sum())
-    raw = rng.normal(size=(n + width, dims))
-    out = np.stack([np.convolve(raw[:, d], kernel, mode="valid")[:n] for d in range(dims)], axis=1)
-    return np.asarray(out * sd, dtype=np.float64)
-
-
 def _wrist(palms: FloatArray, side: S.Side, rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
     x = palms - side.shoulder
     x /= np.linalg.norm(x, axis=1, keepdims=True)
@@ -260,7 +252,7 @@ def _wrist(palms: FloatArray, side: S.Side, rng: np.random.Generator) -> tuple[F
     y = np.cross(z, x)
     base = Rotation.from_matrix(np.stack([x, y, z], axis=2))
     # Pronation and wrist flexion wander a little (radians).
-    wobble = Rotation.from_rotvec(_smooth_noise(rng, len(palms), 3, 0.05, 121))
+    wobble = Rotation.from_rotvec(smooth_noise(rng, len(palms), 3, 0.05, 121))
     rot = base * wobble
     q = canonical_hemisphere(rot.as_quat())
     p = palms - rot.apply(np.array(S.PALM_OFFSET_M))
@@ -307,7 +299,7 @@ def build_motion(
     grid = grid_ns(start_ns - pad_before_ns, stop_ns + pad_after_ns + _ns(0.5), SIM_RATE_HZ)
     palms = np.stack(
         [
-            _palm_track(b.moves[w], S.SIDES[w].hand_rest, grid) + _smooth_noise(rng, len(grid), 3, 0.0015, 25)
+            _palm_track(b.moves[w], S.SIDES[w].hand_rest, grid) + smooth_noise(rng, len(grid), 3, 0.0015, 25)
             for w in (0, 1)
         ],
         axis=1,
@@ -325,7 +317,7 @@ def build_motion(
         [
             S.SIDES[w].eyes
             + params.motion.head_lean * (palms[:, w] - S.SIDES[w].hand_rest) * np.array([1.0, 1.0, 0.3])
-            + _smooth_noise(rng, len(grid), 3, params.motion.head_sway_m, 241)
+            + smooth_noise(rng, len(grid), 3, params.motion.head_sway_m, 241)
             for w in (0, 1)
         ],
         axis=1,

@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from gazelog.simulate import scene as S
 from gazelog.simulate.camera import WorldCamera
-from gazelog.simulate.clocks import TrueClock
+from gazelog.simulate.clocks import TrueClock, ns_to_seconds_exact
 from gazelog.simulate.gaze_model import CUES
 from gazelog.simulate.handover_session import SessionSim, interp_quats, interp_rows, nearest_index
 from gazelog.simulate.head_eyes import camera_poses
@@ -61,11 +61,6 @@ def _device_frames(
     n = int((stop_dev_ns - start_dev_ns) * rate_hz // NS_PER_S)
     t = start_dev_ns + np.rint(np.arange(n) * (NS_PER_S / rate_hz) + rng.normal(0.0, jitter_s * 1e9, n))
     return np.asarray(np.sort(t), dtype=np.int64)
-
-
-def _to_s(t_dev_ns: IntArray) -> FloatArray:
-    out: FloatArray = (t_dev_ns // NS_PER_S).astype(np.float64) + (t_dev_ns % NS_PER_S) / 1e9
-    return out
 
 
 def _small_rotations(rng: np.random.Generator, n: int, sd_deg: float) -> Rotation:
@@ -160,19 +155,21 @@ def simulate_pupil(sim: SessionSim, who: int, params: HandoverParams, camera: Wo
         system_info=f"User: lab, Platform: Linux, Machine: capture-{pid}, Release: 6.1.0-18-amd64, Version: #1 SMP",
         user_info={"name": pid, "session": sim.plan.session_id, "repetition": str(sim.plan.repetition)},
         camera=camera,
-        world_t_s=_to_s(world_dev),
-        eye_t_s=(_to_s(eye0_dev), _to_s(eye1_dev)),
+        world_t_s=ns_to_seconds_exact(world_dev),
+        eye_t_s=(ns_to_seconds_exact(eye0_dev), ns_to_seconds_exact(eye1_dev)),
         eye_dir_head=(eye_dirs[0], eye_dirs[1]),
         pupil_diameter_mm=(diam[0], diam[1]),
         pupil_confidence=(conf[0], conf[1]),
-        gaze_t_s=_to_s(gaze_dev),
+        gaze_t_s=ns_to_seconds_exact(gaze_dev),
         gaze_base=gaze_base,
         gaze_norm_pos=norm_pos,
         gaze_point_3d_mm=reported * 1000.0,
         eye_centers_3d_mm=eye_centres,
         gaze_normals_3d=normals,
         gaze_confidence=gconf,
-        notifications=((_to_s(np.array([dev0]))[0], "recording.started", {"session_name": sim.plan.session_id}),),
+        notifications=(
+            (ns_to_seconds_exact(np.array([dev0]))[0], "recording.started", {"session_name": sim.plan.session_id}),
+        ),
         annotations=annotations,
     )
     w_heads_p = interp_rows(grid, m.heads_base_m[:, who], world_ref)
@@ -210,7 +207,7 @@ def _annotations(
         for t, label in ((tr.start_ns, ANNOTATION_LABELS[tr.action]), (tr.stop_ns, END_LABEL)):
             pressed = t + int(rng.uniform(*delay_s) * NS_PER_S)
             truth.append((pressed, label))
-            out.append((float(_to_s(clock.to_device([pressed]))[0]), label, 0.0, {}))
+            out.append((float(clock.to_device_s([pressed])[0]), label, 0.0, {}))
     return tuple(out), tuple(truth)
 
 

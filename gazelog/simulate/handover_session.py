@@ -19,7 +19,7 @@ from gazelog.simulate import head_eyes as H
 from gazelog.simulate.clocks import TrueClock
 from gazelog.simulate.gaze_model import GazeTruth, gaze_points, simulate_gaze
 from gazelog.simulate.handover_motion import SessionMotion, build_motion
-from gazelog.simulate.params import HandoverParams
+from gazelog.simulate.params import MOCAP_RATE_HZ, HandoverParams
 from gazelog.simulate.plan import SessionPlan
 from gazelog.timebase import NS_PER_S
 
@@ -132,7 +132,7 @@ def simulate_session(plan: SessionPlan, params: HandoverParams) -> SessionSim:
         drift_ppm=float(crng.uniform(*cp.motive_drift_ppm)),
         description="OptiTrack Motive frame clock: frame k at k / 120 s after the take start",
     )
-    n_frames = int((rec_stop + tail - take_start) * 120 // NS_PER_S)
+    n_frames = int((rec_stop + tail - take_start) * MOCAP_RATE_HZ // NS_PER_S)
     pc_err = int(crng.uniform(*cp.motive_pc_error_s) * NS_PER_S)
     local = datetime.fromtimestamp((take_start + pc_err) / NS_PER_S, ZoneInfo(TIME_ZONE)).replace(tzinfo=None)
     local = local.replace(microsecond=local.microsecond // 1000 * 1000)

@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from gazelog.simulate import scene as S
 from gazelog.simulate.camera import BODY_TO_OPTICAL
-from gazelog.simulate.kinematics import first_order_lag
+from gazelog.simulate.kinematics import first_order_lag, smooth_noise
 from gazelog.simulate.params import SIM_RATE_HZ, MotionParams, MountParams
 
 FloatArray = npt.NDArray[np.float64]
@@ -56,11 +56,7 @@ def head_orientation(
     head_pitch = np.sign(pitch) * np.maximum(params.head_pitch_gain * np.abs(pitch), np.abs(pitch) - max_pitch)
     target = np.stack([head_yaw, head_pitch - np.radians(params.head_rest_pitch_down_deg)], axis=1)
     lagged = first_order_lag(target, dt, params.head_tau_s, params.head_delay_s)
-    n = len(d)
-    width = 241
-    kernel = np.hanning(width)
-    kernel /= np.sqrt((kernel**2).sum())
-    roll = np.convolve(rng.normal(size=n + width), kernel, mode="valid")[:n] * params.head_roll_sd_rad
+    roll = smooth_noise(rng, len(d), 1, params.head_roll_sd_rad, 241)[:, 0]
     rot = Rotation.from_euler("ZYX", np.stack([side.yaw_rad + lagged[:, 0], -lagged[:, 1], roll], axis=1))
     return np.asarray(rot.as_quat(), dtype=np.float64)
 

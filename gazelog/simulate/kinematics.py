@@ -69,6 +69,15 @@ def grid_ns(start_ns: int, stop_ns: int, rate_hz: float) -> IntArray:
     return out
 
 
+def smooth_noise(rng: np.random.Generator, n: int, dims: int, sd: float, width: int) -> FloatArray:
+    """Gaussian noise (n, dims) smoothed by a Hann window of ``width`` samples; each column has deviation ``sd``."""
+    kernel = np.hanning(width)
+    kernel /= np.sqrt((kernel**2).sum())
+    raw = rng.normal(size=(n + width, dims))
+    out = np.stack([np.convolve(raw[:, d], kernel, mode="valid")[:n] for d in range(dims)], axis=1)
+    return np.asarray(out * sd, dtype=np.float64)
+
+
 def first_order_lag(x: FloatArray, dt_s: float, tau_s: float, delay_s: float = 0.0) -> FloatArray:
     """``x`` (n, k) delayed by ``delay_s`` and low-passed with time constant ``tau_s`` (exact discretisation)."""
     n = len(x)

@@ -17,8 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from gazelog.cues import GazeCue
-
 FloatArray = npt.NDArray[np.float64]
 
 TABLE_TOP_Z_M = 0.75
@@ -167,15 +165,3 @@ class SceneState:
 
     def __len__(self) -> int:
         return len(self.cups_m)
-
-
-#: Which cue each kind of scene target is, seen from a participant (own vs other's things).
-TARGET_CUES = {
-    "own_cup": GazeCue.CUP,
-    "own_hand": GazeCue.OWN_HAND,
-    "partner_face": GazeCue.FACE,
-    "partner_hand": GazeCue.OTHER_HAND,
-    "partner_cup": GazeCue.OTHER_CUP,
-    "own_puzzle": GazeCue.PUZZLE,
-    "final_position": GazeCue.FINAL_POSITION,
-}
