@@ -100,3 +100,30 @@ class NotFoundError(GazelogError, LookupError):
 
 class UsageError(GazelogError):
     """A command or function was called with arguments that do not fit together."""
+
+
+class SourceFormatError(GazelogError):
+    """A source recording (Pupil, Motive, VR log, ROS bag) breaks its format at one place.
+
+    ``location`` names the line (``line 12``), the record (``record 7``) or the field
+    (``column 'Time'``) where the problem is.
+    """
+
+    def __init__(self, path: str | Path, *, location: str, found: Any, expected: str) -> None:
+        self.location = location
+        self.found = found
+        self.expected = expected
+        super().__init__(f"{location}: found {found}, expected {expected}", path=path)
+
+
+class UnsupportedFormatError(GazelogError):
+    """A source file is recognised but in a format (or version) gazelog does not convert."""
+
+    def __init__(self, path: str | Path, *, found: str, supported: str) -> None:
+        self.found = found
+        self.supported = supported
+        super().__init__(f"unsupported format: {found}; gazelog converts {supported}", path=path)
+
+
+class SyncError(GazelogError):
+    """Clocks could not be synchronised (no overlap, no usable signal, inconsistent anchors)."""

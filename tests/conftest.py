@@ -370,3 +370,35 @@ def manifest_stream(data: dict[str, Any], session: str, stream: str) -> dict[str
     sess = next(s for s in data["sessions"] if s["id"] == session)
     st: dict[str, Any] = next(x for x in sess["streams"] if x["id"] == stream)
     return st
+
+
+#: The real sample files (``../shared/samples`` next to the repository); never copied into it.
+SAMPLES_DIR = Path(__file__).resolve().parents[2] / "shared" / "samples"
+
+
+@pytest.fixture(scope="session")
+def samples() -> Path:
+    """The shared real sample files; tests that need them skip where they are absent."""
+    if not SAMPLES_DIR.is_dir():
+        pytest.skip(f"real sample files not found at {SAMPLES_DIR}")
+    return SAMPLES_DIR
+
+
+@pytest.fixture(scope="session")
+def sim_handover(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small simulated handover study (one session, with a Player export), written once."""
+    from gazelog.simulate.handover import simulate_handover
+
+    out = tmp_path_factory.mktemp("sim") / "handover"
+    simulate_handover(out, scale="small", seed=0, player_export=True, jobs=2)
+    return out
+
+
+@pytest.fixture(scope="session")
+def sim_haptic(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small simulated haptic study (one VR session), written once."""
+    from gazelog.simulate.haptic import simulate_haptic
+
+    out = tmp_path_factory.mktemp("sim") / "haptic"
+    simulate_haptic(out, scale="small", seed=0)
+    return out
