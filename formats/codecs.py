@@ -21,6 +21,11 @@ from gazelog.formats.kinds import ColumnType, KindSpec, StreamKind
 
 NS = 1_000_000_000
 _POSE_FIELDS = ("x_m", "y_m", "z_m", "qx", "qy", "qz", "qw")
+#: The standard fixed-size message types: their fields after the header (they carry no device time).
+_STANDARD_FIELDS: dict[StreamKind, tuple[str, ...]] = {
+    StreamKind.POSE: _POSE_FIELDS,
+    StreamKind.POINT: ("x_m", "y_m", "z_m"),
+}
 _LAYOUT_CODE = {ColumnType.INT64: "i8", ColumnType.FLOAT64: "f8"}
 
 
@@ -72,9 +77,9 @@ class StreamCodec:
     def layout(self) -> FixedLayout | None:
         """The fixed layout of this stream's messages, or ``None`` when they vary in size."""
         kind = self.spec.kind
-        if kind is StreamKind.POSE:
+        if kind in _STANDARD_FIELDS:
             layout = FixedLayout().header(self.frame_id)
-            for name in _POSE_FIELDS:
+            for name in _STANDARD_FIELDS[kind]:
                 layout.column(name, "f8")
             return layout
         if not self.spec.is_custom_msg or any(c.type not in _LAYOUT_CODE for c in self.spec.columns):
@@ -97,7 +102,7 @@ class StreamCodec:
         layout = self.layout
         if layout is not None:
             values: dict[str, Any] = {**_stamps(t_ns), **columns}
-            if self.spec.kind is not StreamKind.POSE:
+            if self.spec.kind not in _STANDARD_FIELDS:
                 values["t_device_ns"] = t_device_ns
             return Payloads(buffer=layout.encode(values, len(t_ns)), size=layout.size)
         if self.spec.kind is StreamKind.JOINT_STATE:
@@ -138,7 +143,7 @@ class StreamCodec:
                 raise ValueError(f"{len(payload)}-byte message, expected {self.layout.size} bytes")
             sec, nanosec, *rest = self._struct.unpack_from(payload)
             t = sec * NS + nanosec
-            if kind is StreamKind.POSE:
+            if kind in _STANDARD_FIELDS:
                 return record(t, t if t_device_ns is None else t_device_ns, *rest)
             return record(t, *rest)
         r = CdrReader(payload)

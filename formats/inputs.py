@@ -180,7 +180,7 @@ def prepare_stream(
         cw = f"{where} column {col.name!r}"
         v = columns[col.name]
         if col.type is ColumnType.FLOAT64:
-            cols[col.name] = _float_column(cw, v, n, allow_nan=spec.kind is not StreamKind.POSE)
+            cols[col.name] = _float_column(cw, v, n, allow_nan=spec.kind not in (StreamKind.POSE, StreamKind.POINT))
         elif col.type is ColumnType.INT64:
             cols[col.name] = _int_column(cw, v, n)
         elif col.type is ColumnType.STRING:

@@ -42,6 +42,7 @@ class StreamKind(enum.Enum):
     """What a stream holds. The value is the table name and the ``kind`` in the manifest."""
 
     POSE = "pose"
+    POINT = "point"
     GAZE = "gaze"
     GAZE_RAY = "gaze_ray"
     PUPIL = "pupil"
@@ -162,6 +163,13 @@ KINDS: dict[StreamKind, KindSpec] = {
             "geometry_msgs/msg/PoseStamped",
             True,
             "rigid-body pose (position in metres, xyzw quaternion)",
+        ),
+        KindSpec(
+            StreamKind.POINT,
+            records.PointRecord,
+            "geometry_msgs/msg/PointStamped",
+            True,
+            "tracked 3-D point, e.g. a motion-capture marker (position in metres)",
         ),
         KindSpec(
             StreamKind.GAZE,

@@ -15,9 +15,9 @@ from gazelog.clock import ClockModel
 from gazelog.errors import ManifestError, NotADatasetError, UnsupportedVersionError
 
 FORMAT_NAME = "gazelog"
-FORMAT_VERSION = "1.0"
+FORMAT_VERSION = "1.1"
 FORMAT_MAJOR = 1
-FORMAT_MINOR = 0
+FORMAT_MINOR = 1
 MANIFEST_NAME = "gazelog.json"
 
 

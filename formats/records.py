@@ -26,6 +26,16 @@ class PoseRecord(NamedTuple):
     qw: float
 
 
+class PointRecord(NamedTuple):
+    """A tracked 3-D point (a motion-capture marker) in the stream's frame (``world`` for mocap)."""
+
+    t_ns: int
+    t_device_ns: int
+    x_m: float
+    y_m: float
+    z_m: float
+
+
 class GazeRecord(NamedTuple):
     """A head-mounted eye tracker's gaze sample.
 

@@ -92,6 +92,11 @@ def pose_columns(rng: np.random.Generator, n: int) -> dict[str, Any]:
             "qx": q[:, 0], "qy": q[:, 1], "qz": q[:, 2], "qw": q[:, 3]}
 
 
+def point_columns(rng: np.random.Generator, n: int) -> dict[str, Any]:
+    pos = rng.uniform(-2, 2, size=(n, 3))
+    return {"x_m": pos[:, 0], "y_m": pos[:, 1], "z_m": pos[:, 2]}
+
+
 def gaze_columns(rng: np.random.Generator, n: int) -> dict[str, Any]:
     cols: dict[str, Any] = {
         "confidence": rng.uniform(0, 1, n), "norm_x": rng.uniform(0, 1, n), "norm_y": rng.uniform(0, 1, n),
@@ -174,6 +179,7 @@ def joint_state_columns(rng: np.random.Generator, n: int) -> dict[str, Any]:
 
 COLUMN_BUILDERS: dict[StreamKind, Callable[[np.random.Generator, int], dict[str, Any]]] = {
     StreamKind.POSE: pose_columns,
+    StreamKind.POINT: point_columns,
     StreamKind.GAZE: gaze_columns,
     StreamKind.GAZE_RAY: gaze_ray_columns,
     StreamKind.PUPIL: pupil_columns,
@@ -187,7 +193,8 @@ COLUMN_BUILDERS: dict[StreamKind, Callable[[np.random.Generator, int], dict[str,
 }
 #: Nominal rates of the sampled kinds in the builders.
 RATES_HZ: dict[StreamKind, float] = {
-    StreamKind.POSE: 100.0, StreamKind.GAZE: 60.0, StreamKind.GAZE_RAY: 60.0, StreamKind.PUPIL: 120.0,
+    StreamKind.POSE: 100.0, StreamKind.POINT: 100.0, StreamKind.GAZE: 60.0, StreamKind.GAZE_RAY: 60.0,
+    StreamKind.PUPIL: 120.0,
     StreamKind.VIDEO_FRAME: 30.0, StreamKind.JOINT_STATE: 50.0,
 }
 

@@ -238,7 +238,7 @@ def test_decode_columns_round_trips(kind: StreamKind) -> None:
 
 def test_fixed_and_variable_kinds() -> None:
     fixed = {k for k in StreamKind if StreamCodec(KINDS[k], "f").layout is not None}
-    assert fixed == {StreamKind.POSE, StreamKind.GAZE, StreamKind.GAZE_RAY, StreamKind.PUPIL,
+    assert fixed == {StreamKind.POSE, StreamKind.POINT, StreamKind.GAZE, StreamKind.GAZE_RAY, StreamKind.PUPIL,
                      StreamKind.VIDEO_FRAME, StreamKind.BLINK, StreamKind.FIXATION}
 
 

@@ -70,7 +70,7 @@ def test_info_prints_stream_ids(fixture_dataset: FixtureDataset, capsys: pytest.
 def test_info_json(fixture_dataset: FixtureDataset, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["info", "--json", str(fixture_dataset.root)]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["format_version"] == "1.0"
+    assert data["format_version"] == "1.1"
     assert [s["id"] for s in data["sessions"]] == ["h01", "s01"]
     ds = gazelog.open_dataset(fixture_dataset.root)
     for s in data["sessions"]:

@@ -151,7 +151,7 @@ def test_golden_dataset_validates() -> None:
     report = validate_dataset(DATASET)
     assert report.ok, report.to_json()
     assert report.problems == [], report.to_json()
-    assert report.checked["mcap_streams"] == report.checked["table_streams"] == 13
+    assert report.checked["mcap_streams"] == report.checked["table_streams"] == 14
     assert report.checked["video_files"] == 1
 
 
@@ -269,6 +269,8 @@ def _ros_record(kind: str, msg: Any) -> dict[str, Any]:
     if kind == "pose":
         p, q = msg.pose.position, msg.pose.orientation
         out.update(x_m=p.x, y_m=p.y, z_m=p.z, qx=q.x, qy=q.y, qz=q.z, qw=q.w)
+    elif kind == "point":
+        out.update(x_m=msg.point.x, y_m=msg.point.y, z_m=msg.point.z)
     elif kind == "joint_state":
         out.update(position_rad=list(msg.position), velocity_rad_s=list(msg.velocity), effort_nm=list(msg.effort))
     else:
@@ -279,7 +281,7 @@ def _ros_record(kind: str, msg: Any) -> dict[str, Any]:
 
 
 def _expected_ros_record(kind: str, rec: dict[str, Any]) -> dict[str, Any]:
-    keys = ["t_ns", *(() if kind in ("pose", "joint_state") else ("t_device_ns",)), *kind_spec(kind).column_names]
+    keys = ["t_ns", *(() if kind in ("pose", "point", "joint_state") else ("t_device_ns",)), *kind_spec(kind).column_names]
     return {k: rec[k] for k in keys}
 
 

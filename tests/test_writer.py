@@ -198,7 +198,7 @@ def test_unknown_kind_raises_not_found(root: Path) -> None:
     before = snapshot(root)
     with DatasetWriter(root) as w:
         sw = w.session("new", participants=["p1"])
-        with pytest.raises(NotFoundError, match=r"no stream kind 'eeg'; available: pose, gaze"):
+        with pytest.raises(NotFoundError, match=r"no stream kind 'eeg'; available: pose, point, gaze"):
             sw.add_stream("eeg", "p1/eeg", np.arange(3), {}, device="d", clock="reference")
     assert_untouched(root, before)
 
@@ -431,7 +431,7 @@ def test_new_dataset_needs_study_and_keeps_it(tmp_path: Path) -> None:
     with DatasetWriter(empty, study=STUDY) as w, w.session("s1") as sw:
         build_stream(StreamKind.EVENT, 3, 3, stream_id="notes").add_to(sw)
     m = read_manifest(empty)
-    assert (m["format"], m["format_version"], m["study"]) == ("gazelog", "1.0", STUDY)
+    assert (m["format"], m["format_version"], m["study"]) == ("gazelog", "1.1", STUDY)
     assert m["created_by"] == f"gazelog {gazelog.__version__}"
     with pytest.raises(UsageError, match="cannot change it"):
         DatasetWriter(empty, study={"id": "other", "name": "x"})

@@ -9,7 +9,7 @@ when the format is meant to change, and review the diff of ``expected.json``: th
 golden files is that any drift of the writer or the reader fails ``tests/test_golden.py``.
 
 The dataset is one session ``g01`` (participants ``p1`` and ``p2``) with every stream kind, a few
-hand-written samples each (exact values, no randomness): two poses, gaze with NaN 3-D fields and
+hand-written samples each (exact values, no randomness): two poses, a marker point, gaze with NaN 3-D fields and
 every ``eyes`` mask, a gaze ray, pupil eye 0 and eye 1, a 5-frame 16x12 JPEG video with camera
 intrinsics and a gaze overlay, events, trials, labels of several cues, blinks, fixations and a
 3-joint robot joint state; two clocks (the identity ``reference`` and ``p1/pupil`` with offset,
@@ -154,6 +154,8 @@ WRIST = [
     (0.10, 0.35, 0.88, 0.0, 0.0, -0.28, 0.96),
     (0.15, 0.30, 0.87, 0.0, 0.0, -0.6, 0.8),
 ]
+MARKER_T = [2 * MS + k * 10 * MS for k in range(4)]
+MARKER = [(0.12, -0.68, 1.25), (0.121, -0.679, 1.251), (0.123, -0.677, 1.252), (0.124, -0.676, 1.252)]
 
 GAZE_T = [0, 10_000_400, 19_999_100, 30_000_200, 40_000_000, 50_000_700, 59_999_500, 70_000_100, 80_000_000,
           90_000_300]
@@ -323,6 +325,8 @@ def write_golden(root: str | Path, *, images: Sequence[bytes] | None = None, sou
         sw.add_stream("pose", "p1/head", _t(HEAD_T), _cols(POSE_COLS, HEAD), participant="p1", **mocap)
         sw.add_stream("pose", "p2/wrist", _t(WRIST_T), _cols(POSE_COLS, WRIST), participant="p2",
                       child_frame_id="p2/wrist_marker", **mocap)
+        sw.add_stream("point", "motive/markers/p1_head_1", _t(MARKER_T), _cols(("x_m", "y_m", "z_m"), MARKER),
+                      **mocap)
         sw.add_stream("gaze", "p1/gaze", _t(GAZE_T), gaze_columns(), t_device_ns=dev(GAZE_T), rate_hz=100.0,
                       frame_id="p1/world_camera_optical", metadata={"mapper": "3d", "note": "NaN = 2-D only"},
                       **p1_pupil)
