@@ -82,6 +82,20 @@ class DeviceVideo:
 
 
 @dataclass(frozen=True)
+class RawChannel:
+    """A topic copied as it is into the session MCAP (ROS 2 CDR messages and their ``.msg`` schema)."""
+
+    topic: str
+    msgtype: str
+    #: ROS 2 ``.msg`` text with its dependencies, as rosbags' typestore / the MCAP ``ros2msg`` schema expects.
+    msgdef: str
+    clock: str
+    t_device_ns: IntArray
+    #: CDR little endian, ROS 2 serialisation, one per time.
+    messages: tuple[bytes, ...]
+
+
+@dataclass(frozen=True)
 class ClockAnchor:
     """A recorded correspondence of a device time and Unix time, with its uncertainty.
 
@@ -142,6 +156,8 @@ class SourceRecording:
     anchors: tuple[ClockAnchor, ...] = ()
     static_transforms: tuple[StaticTransform, ...] = ()
     attachments: tuple[Attachment, ...] = ()
+    #: Topics copied through to the session MCAP as they are (ROS bags' other topics).
+    raw_channels: tuple[RawChannel, ...] = ()
     #: Files read, for the provenance (sha256 and size): (path, role).
     files: tuple[tuple[Path, str], ...] = ()
     #: Facts about the source worth keeping (software version, take name, export rate, ...).
