@@ -387,15 +387,7 @@ DATA_ROLES = frozenset(n.removesuffix(".csv") for n in DATA_FILES)
 
 
 def _read_data_file(path: Path, participant: str, problems: Problems, warnings: list[str]) -> tuple[DeviceStream, ...]:
-    if path.name == "gaze_positions.csv":
-        return (gaze_stream(path, participant, problems, warnings),)
-    if path.name == "pupil_positions.csv":
-        return pupil_streams(path, participant, problems)
-    if path.name == "fixations.csv":
-        return (fixation_stream(path, participant, problems),)
-    if path.name == "blinks.csv":
-        return (blink_stream(path, participant, problems),)
-    return (annotation_stream(path, participant, problems),)
+    return _read_data_file_as(path, path.name, participant, problems, warnings)
 
 
 def _recording_folder(folder: Path) -> Path | None:
@@ -499,3 +491,56 @@ def read_pupil_export(folder: str | Path, *, participant: str, lenient: bool = F
         problems=tuple(listed[:MAX_LISTED_PROBLEMS]),
         warnings=tuple(warnings),
     )
+
+
+#: Single Player CSVs by what their name contains (users rename them: ``VOR_gaze_positions.csv``).
+_FILE_KINDS = (
+    ("gaze_positions", "gaze_positions.csv"),
+    ("pupil_positions", "pupil_positions.csv"),
+    ("fixations", "fixations.csv"),
+    ("blinks", "blinks.csv"),
+    ("annotations", "annotations.csv"),
+)
+
+
+def read_player_file(path: str | Path, *, participant: str, lenient: bool = False) -> SourceRecording:
+    """Convert one Player CSV on its own (found by what its name contains); no anchor, no video."""
+    path = Path(path)
+    if not path.is_file():
+        raise MissingFileError("no such Pupil Player CSV", path=path)
+    standard = next((std for key, std in _FILE_KINDS if key in path.name), None)
+    if standard is None:
+        raise SourceFormatError(
+            path,
+            location="file name",
+            found=repr(path.name),
+            expected="a Player export CSV whose name contains " + ", ".join(k for k, _ in _FILE_KINDS),
+        )
+    problems = Problems(path, lenient)
+    warnings = ["a single Player CSV: no Unix time anchor, no world video"]
+    streams = _read_data_file_as(path, standard, participant, problems, warnings)
+    return SourceRecording(
+        path=path,
+        kind="pupil_export",
+        clocks=(ClockInfo(f"{participant}/pupil", CLOCK_DESCRIPTION),),
+        streams=tuple(s for s in streams if s.count),
+        files=((path, standard.removesuffix(".csv")),),
+        metadata={"participant": participant, "file_kind": standard},
+        skipped=problems.skipped,
+        problems=tuple(problems.listed),
+        warnings=tuple(warnings),
+    )
+
+
+def _read_data_file_as(
+    path: Path, standard: str, participant: str, problems: Problems, warnings: list[str]
+) -> tuple[DeviceStream, ...]:
+    if standard == "gaze_positions.csv":
+        return (gaze_stream(path, participant, problems, warnings),)
+    if standard == "pupil_positions.csv":
+        return pupil_streams(path, participant, problems)
+    if standard == "fixations.csv":
+        return (fixation_stream(path, participant, problems),)
+    if standard == "blinks.csv":
+        return (blink_stream(path, participant, problems),)
+    return (annotation_stream(path, participant, problems),)

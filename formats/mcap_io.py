@@ -49,6 +49,22 @@ class StaticTransform:
 
 
 @dataclass(frozen=True)
+class PassThroughChannel:
+    """Messages of a source topic with no stream kind (a ROS bag's other topics), copied as they are.
+
+    They go into the session MCAP beside the streams, with their own ``ros2msg`` schema; the
+    manifest does not list them and the Parquet tables do not hold them.
+    """
+
+    topic: str
+    msg_type: str
+    #: The ``ros2msg`` schema text (the definition and its dependencies).
+    schema_text: str
+    t_ns: Any
+    payloads: tuple[bytes, ...]
+
+
+@dataclass(frozen=True)
 class Attachment:
     name: str
     data: bytes
@@ -84,6 +100,7 @@ def write_session_mcap(
     attachments: Sequence[Attachment],
     metadata: Mapping[str, Mapping[str, str]],
     start_ns: int,
+    passthrough: Sequence[PassThroughChannel] = (),
 ) -> None:
     """All non-video streams in one file; each chunk holds one stream's messages (a pose stream's
     together with its ``/tf`` mirror)."""
@@ -110,6 +127,11 @@ def write_session_mcap(
             _add(w, cid, s.t_ns, payloads)
     if tf_static is not None:
         w.add_messages(tf_static, [start_ns], [_tf_static(static_transforms, start_ns)])
+    for pc in passthrough:
+        sid = w.add_schema(pc.msg_type, SCHEMA_ENCODING, pc.schema_text.encode("utf-8"))
+        cid = w.add_channel(pc.topic, MESSAGE_ENCODING, sid, {"gazelog.passthrough": "true"})
+        if len(pc.payloads):
+            w.add_messages(cid, pc.t_ns, list(pc.payloads))
     for name, record in metadata.items():
         w.add_metadata(name, dict(record))
     for a in attachments:

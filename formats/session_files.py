@@ -23,6 +23,7 @@ from gazelog.formats.manifest import FORMAT_VERSION, SessionInfo, StreamInfo
 from gazelog.formats.mcap_io import (
     Attachment,
     CameraIntrinsics,
+    PassThroughChannel,
     StaticTransform,
     write_session_mcap,
     write_video_mcap,
@@ -76,6 +77,7 @@ class SessionContent:
     converter: str
     converter_version: str
     options: Mapping[str, Any]
+    passthrough: Sequence[PassThroughChannel] = ()
 
 
 def _span(streams: Sequence[StreamData]) -> tuple[int, int]:
@@ -117,6 +119,7 @@ def write_session_files(stage: Path, c: SessionContent, library: str) -> Session
             attachments=c.attachments,
             metadata=meta,
             start_ns=start,
+            passthrough=c.passthrough,
         )
     files.append({"path": mcap_rel, "role": "mcap"})
     video_paths: dict[str, str] = {}

@@ -41,7 +41,7 @@ from gazelog.formats.commit import (
     recover,
 )
 from gazelog.formats.content import file_sha256
-from gazelog.formats.inputs import StreamData, check_metadata, prepare_stream
+from gazelog.formats.inputs import MAX_TIME_NS, StreamData, check_metadata, prepare_stream
 from gazelog.formats.kinds import StreamKind
 from gazelog.formats.manifest import (
     FORMAT_MINOR,
@@ -54,7 +54,7 @@ from gazelog.formats.manifest import (
     save_manifest,
     schema_problems,
 )
-from gazelog.formats.mcap_io import Attachment, CameraIntrinsics, StaticTransform
+from gazelog.formats.mcap_io import Attachment, CameraIntrinsics, PassThroughChannel, StaticTransform
 from gazelog.formats.session_files import SessionContent, VideoInput, session_units, write_session_files
 
 __all__ = ["LOCK", "REFERENCE_CLOCK", "STAGING", "DatasetWriter", "SessionWriter"]
@@ -266,6 +266,7 @@ class SessionWriter:
         }
         self._static: list[StaticTransform] = []
         self._attachments: list[Attachment] = []
+        self._passthrough: dict[str, PassThroughChannel] = {}
         self._mcap_metadata: dict[str, dict[str, str]] = {}
         self._sources: list[dict[str, Any]] = []
         self.committed: SessionInfo | None = None
@@ -374,6 +375,27 @@ class SessionWriter:
             )
         self._static.append(StaticTransform(parent, child, (t[0], t[1], t[2]), (q[0], q[1], q[2], q[3])))
 
+    def add_passthrough(
+        self, topic: str, msg_type: str, schema_text: str, t_ns: npt.ArrayLike, payloads: Sequence[bytes]
+    ) -> None:
+        """Copy a source topic's CDR messages into the session MCAP as they are (no stream, no table)."""
+        reserved = {"/tf", "/tf_static"} | {s.topic for s in self._streams.values()}
+        if not topic.startswith("/") or topic in reserved or topic in self._passthrough:
+            raise InvalidDataError(
+                "pass-through topic", found=repr(topic), expected="a '/'-prefixed topic not used by a stream or /tf"
+            )
+        t = np.asarray(t_ns, dtype=np.int64)
+        if t.shape != (len(payloads),):
+            raise InvalidDataError(
+                f"pass-through {topic}", found=f"{t.shape} times", expected=f"{len(payloads)} (one per message)"
+            )
+        order = np.argsort(t, kind="stable")
+        if len(t) and (t[order[0]] < 0 or t[order[-1]] > MAX_TIME_NS):
+            raise InvalidDataError(f"pass-through {topic} times", found="out of range", expected="0 .. 2038-01-19")
+        self._passthrough[topic] = PassThroughChannel(
+            topic, msg_type, schema_text, t[order], tuple(bytes(payloads[int(i)]) for i in order)
+        )
+
     def add_attachment(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
         self._attachments.append(Attachment(name, bytes(data), media_type))
 
@@ -439,6 +461,7 @@ class SessionWriter:
             converter=self.converter,
             converter_version=self.converter_version,
             options=self.options,
+            passthrough=list(self._passthrough.values()),
         )
 
     def commit(self) -> SessionInfo:

@@ -56,6 +56,10 @@ def _parser() -> argparse.ArgumentParser:
                 "--player-export", action="store_true", help="also write a Pupil Player export per recording"
             )
 
+    from gazelog.cli_convert import add_parsers
+
+    add_parsers(sub, _jobs)
+
     d = sub.add_parser("demo", help="the main job: simulate, write, validate and summarise a study")
     d.add_argument("--out", type=Path, default=Path("gazelog-demo"), help="output folder (default: ./gazelog-demo)")
     d.add_argument("--sessions", type=int, default=2)
@@ -102,6 +106,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _recover(args, out)
         if args.command == "simulate":
             return _simulate(args, out, err)
+        if args.command == "convert":
+            from gazelog.cli_convert import run_convert
+
+            return run_convert(args, out, err, _Bar(err))
+        if args.command == "sync":
+            from gazelog.cli_convert import run_sync
+
+            return run_sync(args, out)
     except GazelogError as exc:
         # soft_wrap: one line per error, never a file path broken at the console width.
         err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
@@ -307,7 +319,25 @@ def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
     if result.haptic is not None:
         out.print(f"simulated haptic study: {result.haptic.out}", markup=False, highlight=False, soft_wrap=True)
     _print_report(result.validation, out)
+    if result.haptic_validation is not None:
+        _print_report(result.haptic_validation, out)
     ns = argparse.Namespace(dataset=result.dataset, session=None, json=False)
     _info(ns, out)
+    if result.sync_evaluation is not None:
+        sm = result.sync_evaluation["summary"]
+        out.print(
+            f"sync against the truth: clock error median {sm['median_clock_error_ms']:.2f} ms, max "
+            f"{sm['max_clock_error_ms']:.2f} ms over {sm['clocks_evaluated']} clocks; camera mount error max "
+            f"{sm['max_mount_error_deg']:.2f}° over {sm['mounts_evaluated']} (report and figure in "
+            f"{result.sync_figure.parent})"
+            if sm["clocks_evaluated"] and sm["mounts_evaluated"] and result.sync_figure is not None
+            else f"sync against the truth: {sm}",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
     out.print(f"dataset written to {result.dataset}", markup=False, highlight=False)
-    return 0 if result.validation.ok else 1
+    if result.haptic_dataset is not None:
+        out.print(f"haptic dataset written to {result.haptic_dataset}", markup=False, highlight=False)
+    ok = result.validation.ok and (result.haptic_validation is None or result.haptic_validation.ok)
+    return 0 if ok else 1

@@ -55,7 +55,8 @@ class ClockModel:
 
     clock_id: str
     segments: tuple[ClockSegment, ...] = ()
-    #: How the model was obtained: ``identity``, ``anchor`` (recorded start times), ``signal``
+    #: How the model was obtained: ``identity``, ``unanchored`` (a lone clock without anchor, not Unix
+    #: time), ``anchor`` (recorded start times), ``signal``
     #: (refined from the signals), ``truth`` (a simulator's ground truth) or ``manual``.
     method: str = "identity"
     #: Quality figures of the fit (e.g. ``residual_rms_ms``, ``confidence``, ``correlation_peak``).

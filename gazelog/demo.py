@@ -1,19 +1,24 @@
-"""``gazelog demo``: the main job, from simulated recordings to a checked dataset.
+"""``gazelog demo``: the main job, from simulated recordings to checked, synchronised datasets.
 
 Stages (later capabilities add theirs): simulate both studies in the devices' own file formats
-(``raw/handover``, ``raw/haptic``, with their ground truth), write a synthetic study into a
-dataset, validate it, and summarise it. Until the converters exist, the dataset stage writes the
-synthetic two-person sessions of :mod:`gazelog.synthetic` directly.
+(``raw/handover``, ``raw/haptic``, with their ground truth); convert each study into a dataset
+(``dataset`` for the handover study, ``haptic-dataset``), synchronising the clocks; validate
+them; evaluate the synchronisation against the truth and write its report and figure
+(``sync/``). With ``simulate=False`` it writes the synthetic two-person sessions of
+:mod:`gazelog.synthetic` into ``dataset`` instead (a quick check of the format layer).
 """
 
 from __future__ import annotations
 
+import json
 import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from gazelog.errors import UsageError
+from gazelog.converters.study import SessionOutcome, convert_study
+from gazelog.errors import ConversionError, UsageError
 from gazelog.formats.validate import ValidationReport, validate_dataset
 from gazelog.formats.writer import DatasetWriter
 from gazelog.simulate.handover import HandoverResult, simulate_handover
@@ -39,6 +44,11 @@ class DemoResult:
     validation: ValidationReport
     handover: HandoverResult | None = None
     haptic: HapticResult | None = None
+    haptic_dataset: Path | None = None
+    haptic_validation: ValidationReport | None = None
+    #: ``gazelog sync evaluate`` of the handover dataset against the simulator's truth.
+    sync_evaluation: dict[str, Any] | None = None
+    sync_figure: Path | None = None
 
 
 def _quiet(stage: str, done: int, total: int) -> None:
@@ -63,11 +73,65 @@ def run_demo(
             raise UsageError("output folder exists and is not empty (pass --overwrite to replace it)", path=out)
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
-    handover = haptic = None
-    if simulate:
-        handover = simulate_handover(out / "raw" / "handover", scale=scale, seed=seed, progress=progress)
-        haptic = simulate_haptic(out / "raw" / "haptic", scale=scale, seed=seed, progress=progress)
-    dataset = out / "dataset"
+    if not simulate:
+        dataset = out / "dataset"
+        _write_synthetic(dataset, sessions=sessions, duration_s=duration_s, seed=seed, progress=progress)
+        return DemoResult(out=out, dataset=dataset, validation=_validate(dataset, progress))
+    handover = simulate_handover(out / "raw" / "handover", scale=scale, seed=seed, progress=progress)
+    haptic = simulate_haptic(out / "raw" / "haptic", scale=scale, seed=seed, progress=progress)
+    dataset, haptic_dataset = out / "dataset", out / "haptic-dataset"
+    _convert(handover.out / "study.toml", dataset, progress)
+    _convert(haptic.out / "study.toml", haptic_dataset, progress)
+    validation = _validate(dataset, progress)
+    haptic_validation = _validate(haptic_dataset, progress)
+    evaluation, figure = _sync_stage(dataset, handover.out / "truth", out / "sync", progress)
+    return DemoResult(
+        out=out,
+        dataset=dataset,
+        validation=validation,
+        handover=handover,
+        haptic=haptic,
+        haptic_dataset=haptic_dataset,
+        haptic_validation=haptic_validation,
+        sync_evaluation=evaluation,
+        sync_figure=figure,
+    )
+
+
+def _convert(study: Path, dataset: Path, progress: Progress) -> list[SessionOutcome]:
+    outcomes = convert_study(study, dataset, progress=progress)
+    failed = [o for o in outcomes if o.status == "failed"]
+    if failed:
+        raise ConversionError(study, session=failed[0].session_id, detail=failed[0].error)
+    return outcomes
+
+
+def _validate(dataset: Path, progress: Progress) -> ValidationReport:
+    progress("validate", 0, 1)
+    report = validate_dataset(dataset)
+    progress("validate", 1, 1)
+    return report
+
+
+def _sync_stage(dataset: Path, truth: Path, folder: Path, progress: Progress) -> tuple[dict[str, Any], Path]:
+    """The sync report (JSON and figure) and its evaluation against the simulator's truth."""
+    from gazelog.sync.evaluate import evaluate_dataset
+    from gazelog.sync.report import plot_sync_report, sync_report
+
+    progress("sync report", 0, 1)
+    folder.mkdir(parents=True, exist_ok=True)
+    report = sync_report(dataset)
+    evaluation = evaluate_dataset(dataset, truth)
+    for name, data in (("sync_report.json", report), ("sync_evaluation.json", evaluation)):
+        tmp = folder / (name + ".tmp")
+        tmp.write_text(json.dumps(data, indent=2), encoding="utf-8")
+        tmp.replace(folder / name)
+    figure = plot_sync_report(report, folder / "sync_windows.png")
+    progress("sync report", 1, 1)
+    return evaluation, figure
+
+
+def _write_synthetic(dataset: Path, *, sessions: int, duration_s: float, seed: int, progress: Progress) -> None:
     with DatasetWriter(dataset, study=DEMO_STUDY) as writer:
         for i in range(sessions):
             progress("write sessions", i, sessions)
@@ -81,7 +145,3 @@ def run_demo(
                     sw, duration_s=duration_s, seed=seed + i, start_ns=START_NS + i * int((duration_s + 60) * NS_PER_S)
                 )
         progress("write sessions", sessions, sessions)
-    progress("validate", 0, 1)
-    report = validate_dataset(dataset)
-    progress("validate", 1, 1)
-    return DemoResult(out=out, dataset=dataset, validation=report, handover=handover, haptic=haptic)

@@ -127,3 +127,12 @@ class UnsupportedFormatError(GazelogError):
 
 class SyncError(GazelogError):
     """Clocks could not be synchronised (no overlap, no usable signal, inconsistent anchors)."""
+
+
+class ConversionError(GazelogError):
+    """A session of a study could not be converted (the worker's error, kept as text)."""
+
+    def __init__(self, study_file: str | Path, *, session: str, detail: str) -> None:
+        self.session = session
+        self.detail = detail
+        super().__init__(f"session {session!r} failed to convert: {detail}", path=study_file)

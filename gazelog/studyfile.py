@@ -228,6 +228,9 @@ class Source:
     clock: str
     participant: str | None = None
     rigid_bodies: tuple[RigidBody, ...] = ()
+    #: Pupil sources: the world camera's position in the participant's head rigid body (metres),
+    #: as the lab measured it. Its rotation is fitted from the signals; its position cannot be.
+    camera_offset_m: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         _set(self, "kind", _enum(SourceKind, self.kind, "Source.kind"))
@@ -351,6 +354,7 @@ def _session_dict(x: Session) -> dict[str, Any]:
             clock=src.clock,
             rigid_bodies=[_compact(name=b.name, participant=b.participant, role=b.role.value) for b in src.rigid_bodies]
             or None,
+            camera_offset_m=None if src.camera_offset_m is None else list(src.camera_offset_m),
         )
         for src in x.sources
     ]
@@ -597,7 +601,10 @@ class _Reader:
 
     def source(self, value: Any, path: str, members: Sequence[str]) -> Source:
         tbl = self.table(
-            value, path, ("kind", "path", "participant", "clock", "rigid_bodies"), ("kind", "path", "clock")
+            value,
+            path,
+            ("kind", "path", "participant", "clock", "rigid_bodies", "camera_offset_m"),
+            ("kind", "path", "clock"),
         )
         kind = self.choice(tbl, path, "kind", SourceKind)
         assert kind is not None
@@ -634,7 +641,25 @@ class _Reader:
                         "one rigid body per body part and participant",
                     )
                 worn.add((b.participant, b.role))
-        return Source(kind=kind, path=rel, clock=clock, participant=participant, rigid_bodies=bodies)
+        offset = self.camera_offset(tbl, path, kind)
+        return Source(kind, rel, clock, participant, bodies, offset)
+
+    def camera_offset(self, tbl: Mapping[str, Any], path: str, kind: SourceKind) -> tuple[float, float, float] | None:
+        if "camera_offset_m" not in tbl:
+            return None
+        where = _key(path, "camera_offset_m")
+        if kind is not SourceKind.PUPIL:
+            raise self.error(
+                where, f"a camera offset on a {kind.value} source", "camera_offset_m only on pupil sources"
+            )
+        raw = tbl["camera_offset_m"]
+        ok = isinstance(raw, list) and len(raw) == 3
+        ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) and abs(v) <= 1.0 for v in raw)
+        if not ok:
+            raise self.error(
+                where, _shown(raw), "3 numbers in metres (x, y, z in the head rigid body), each within ±1 m"
+            )
+        return (float(raw[0]), float(raw[1]), float(raw[2]))
 
     def rigid_body(self, value: Any, path: str, members: Sequence[str]) -> RigidBody:
         tbl = self.table(value, path, ("name", "participant", "role"), ("name", "role"))

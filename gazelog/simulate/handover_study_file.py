@@ -6,6 +6,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from gazelog.simulate.handover_session import TIME_ZONE
+from gazelog.simulate.params import MountParams
 from gazelog.simulate.plan import SessionPlan
 from gazelog.simulate.runner import Scale
 from gazelog.studyfile import (
@@ -39,13 +40,16 @@ def study_file_for(
     seed: int,
     player_export: bool,
     version: str,
+    camera_offset_m: tuple[float, float, float] = MountParams().offset_m,
 ) -> StudyFile:
     """``mocap[session]`` is what the motion-capture job reported: the Motive file and the trials."""
     sessions = []
     for pl in plans:
         sources = []
         for pid in pl.participants:
-            sources.append(Source(SourceKind.PUPIL, _pupil_path(pl.session_id, pid), f"{pid}/pupil", pid))
+            # The lab's measured offset is the headset's design value, not each fitting's true one.
+            pupil = Source(SourceKind.PUPIL, _pupil_path(pl.session_id, pid), f"{pid}/pupil", pid, (), camera_offset_m)
+            sources.append(pupil)
             if player_export:
                 path = _pupil_path(pl.session_id, pid) + "/exports/000"
                 sources.append(Source(SourceKind.PUPIL_EXPORT, path, f"{pid}/pupil", pid))
