@@ -83,22 +83,31 @@ def _spans(recordings: Sequence[SourceRecording]) -> dict[tuple[str, int], tuple
 
 
 def merge_recordings(recordings: Sequence[SourceRecording]) -> tuple[list[DeviceStream], list[DeviceVideo], list[str]]:
-    """Streams and videos of all recordings; a stream id given by two sources comes from the first."""
+    """Streams and videos of all recordings; a stream id given by two sources comes from the first.
+
+    Stream ids are lower case (the format's rule), while participant ids may not be (``P07``):
+    the ids the converters built from them are lower-cased here.
+    """
     streams: dict[str, DeviceStream] = {}
     videos: dict[str, DeviceVideo] = {}
     notes: list[str] = []
     for rec in recordings:
-        for st in rec.streams:
+        for st in (replace(s, stream_id=s.stream_id.lower()) for s in rec.streams):
             if st.stream_id in streams or st.stream_id in videos:
                 notes.append(f"{st.stream_id}: also in {rec.path.name} ({rec.kind}); kept the first source's")
                 continue
             streams[st.stream_id] = st
-        for v in rec.videos:
+        for v in (_lower_video(v) for v in rec.videos):
             if v.stream_id in videos or v.stream_id in streams:
                 notes.append(f"{v.stream_id}: also in {rec.path.name} ({rec.kind}); kept the first source's")
                 continue
             videos[v.stream_id] = v
     return list(streams.values()), list(videos.values()), notes
+
+
+def _lower_video(v: DeviceVideo) -> DeviceVideo:
+    gaze = None if v.gaze_stream is None else v.gaze_stream.lower()
+    return replace(v, stream_id=v.stream_id.lower(), gaze_stream=gaze)
 
 
 def head_camera_pairs(
@@ -109,7 +118,7 @@ def head_camera_pairs(
     out = []
     for v in videos:
         p = v.participant
-        head = by_id.get(f"{p}/head")
+        head = by_id.get(f"{p}/head".lower())
         if (
             p is not None
             and p in participants
@@ -189,9 +198,9 @@ def _origins(recordings: Sequence[SourceRecording]) -> dict[str, str]:
     out: dict[str, str] = {}
     for rec in recordings:
         for st in rec.streams:
-            out.setdefault(st.stream_id, str(rec.path))
+            out.setdefault(st.stream_id.lower(), str(rec.path))
         for v in rec.videos:
-            out.setdefault(v.stream_id, str(rec.path))
+            out.setdefault(v.stream_id.lower(), str(rec.path))
     return out
 
 
@@ -228,6 +237,17 @@ def write_session(
     pairs = head_camera_pairs(session.participants, streams, videos)
     solution = solve_session(list(infos.values()), anchors, pairs, _spans(recs))
     origins = _origins(recs)
+    mapped: dict[str, tuple[IntArray, dict[str, Any], DeviceStream]] = {}
+    device_times: dict[str, IntArray] = {}
+    for st in sorted(streams, key=lambda s: (s.kind is not StreamKind.GAZE, s.stream_id)):
+        t, t_dev, cols = _sorted_stream(st, solution.clocks[st.clock], origins[st.stream_id])
+        mapped[st.stream_id] = (t, cols, st)
+        device_times[st.stream_id] = t_dev
+    trials = trial_stream(session.session_id, session.trials, mapped)
+    listed = sum(1 for tr in session.trials if tr.start_label)
+    placed = sum(len(tr.t_ns) for tr in trials)
+    if placed < listed:
+        notes.append(f"{listed - placed} of {listed} trials not placed: their start labels were not found")
     sw = dataset.session(
         session.session_id,
         participants=session.participants,
@@ -239,12 +259,9 @@ def write_session(
     for cid, model in solution.clocks.items():
         desc = infos[cid].description if cid in infos else ""
         sw.add_clock(replace(model, description=f"{desc}; {model.description}".strip("; ")))
-    mapped: dict[str, tuple[IntArray, dict[str, Any], DeviceStream]] = {}
-    for st in sorted(streams, key=lambda s: (s.kind is not StreamKind.GAZE, s.stream_id)):
-        t, t_dev, cols = _sorted_stream(st, solution.clocks[st.clock], origins[st.stream_id])
-        sw.add_stream(st.kind, st.stream_id, t, cols, t_device_ns=t_dev, **_stream_info(st))
-        mapped[st.stream_id] = (t, cols, st)
-    for tr in trial_stream(session.session_id, session.trials, mapped):
+    for sid, (t, cols, st) in mapped.items():
+        sw.add_stream(st.kind, sid, t, cols, t_device_ns=device_times[sid], **_stream_info(st))
+    for tr in trials:
         sw.add_stream(StreamKind.TRIAL, tr.stream_id, tr.t_ns, tr.columns, t_device_ns=tr.t_device_ns, **tr.info)
     _add_videos(sw, videos, solution=solution, mapped=mapped, mode=video, jpeg_frames=jpeg_frames)
     _add_gaze_rays(sw, session, solution, mapped)
@@ -310,7 +327,7 @@ def _add_videos(
 
 def _add_gaze_rays(sw: SessionWriter, session: SessionInput, solution: SyncSolution, mapped: Mapping[str, Any]) -> None:
     for p in session.participants:
-        gaze, head = mapped.get(f"{p}/gaze"), mapped.get(f"{p}/head")
+        gaze, head = mapped.get(f"{p}/gaze".lower()), mapped.get(f"{p}/head".lower())
         mount = solution.mount(p)
         if gaze is None or head is None or mount is None:
             continue
@@ -331,7 +348,7 @@ def _add_gaze_rays(sw: SessionWriter, session: SessionInput, solution: SyncSolut
         g: DeviceStream = gaze[2]
         sw.add_stream(
             StreamKind.GAZE_RAY,
-            f"{p}/gaze_ray",
+            f"{p}/gaze_ray".lower(),
             t,
             cols,
             device=f"derived: {p}/gaze in the world through {p}/head and the fitted camera mount",
@@ -339,7 +356,7 @@ def _add_gaze_rays(sw: SessionWriter, session: SessionInput, solution: SyncSolut
             frame_id="world",
             participant=p,
             rate_hz=g.rate_hz,
-            derived_from=(f"{p}/gaze", f"{p}/head"),
+            derived_from=(f"{p}/gaze".lower(), f"{p}/head".lower()),
         )
 
 
@@ -347,9 +364,11 @@ def _session_metadata(
     session: SessionInput, recs: Sequence[SourceRecording], solution: SyncSolution, notes: Sequence[str]
 ) -> dict[str, Any]:
     meta = scalar_metadata(session.metadata)
-    for rec in recs:
+    for i, rec in enumerate(recs, start=1):
+        meta[f"source{i}.kind"] = rec.kind
+        meta[f"source{i}.path"] = str(rec.path)
         for k, v in scalar_metadata(rec.metadata).items():
-            meta[f"source.{rec.kind}.{rec.path.name}.{k}"[:200]] = v
+            meta[f"source{i}.{k}"[:200]] = v
     meta["sync_reference_clock"] = solution.reference
     meta["sync_warnings"] = len(solution.warnings)
     if solution.warnings:

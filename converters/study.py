@@ -19,7 +19,7 @@ from gazelog.converters.source import SourceRecording
 from gazelog.errors import GazelogError, UsageError
 from gazelog.formats.writer import DatasetWriter
 from gazelog.simulate.runner import default_jobs, run_parallel
-from gazelog.studyfile import Session, Source, SourceKind, StudyFile, read_study_file
+from gazelog.studyfile import BODY_PART_ROLES, Session, Source, SourceKind, StudyFile, read_study_file
 
 Progress = Callable[[str, int, int], None]
 
@@ -38,6 +38,7 @@ def rename_clock(rec: SourceRecording, old: str, new: str) -> SourceRecording:
         streams=tuple(replace(s, clock=new) if s.clock == old else s for s in rec.streams),
         videos=tuple(replace(v, clock=new) if v.clock == old else v for v in rec.videos),
         anchors=tuple(replace(a, clock=new) if a.clock == old else a for a in rec.anchors),
+        raw_channels=tuple(replace(r, clock=new) if r.clock == old else r for r in rec.raw_channels),
     )
 
 
@@ -59,7 +60,8 @@ def read_source(
     elif src.kind is SourceKind.MOTIVE:
         from gazelog.converters.motive import read_motive
 
-        bodies = {b.name: (b.participant, b.role.value) for b in src.rigid_bodies}
+        # Body parts become <participant>/<role>; objects and robots keep their names (motive/<name>).
+        bodies = {b.name: (b.participant, b.role.value) for b in src.rigid_bodies if b.role in BODY_PART_ROLES}
         rec = read_motive(path, rigid_bodies=bodies, time_zone=time_zone, lenient=lenient)
     elif src.kind is SourceKind.VR:
         from gazelog.converters.vr import read_vr_log

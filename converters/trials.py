@@ -56,18 +56,28 @@ def trial_stream(session_id: str, trials: Sequence[Trial], mapped: Mapping[str, 
     out: list[TrialStream] = []
     participants = sorted({tr.participant for tr in trials if tr.start_label})
     for p in participants:
-        ann = mapped.get(f"{p}/annotations")
+        mine = [tr for tr in trials if tr.participant == p and tr.start_label]
+        labels_wanted = {tr.start_label for tr in mine}
+        # Pupil Capture's hotkeys are annotations; a VR log's trial markers are events.
+        ann = next(
+            (
+                mapped[sid]
+                for sid in (f"{p}/annotations".lower(), f"{p}/events".lower())
+                if sid in mapped and labels_wanted & set(mapped[sid][1]["label"])
+            ),
+            None,
+        )
         if ann is None:
             continue
         t, cols, st = ann
-        mine = [tr for tr in trials if tr.participant == p and tr.start_label]
+        by = st.stream_id
         matched = _match(mine, np.asarray(t), list(cols["label"]))
         if not matched:
             continue
         matched.sort(key=lambda m: (m[1], m[0].index))
         out.append(
             TrialStream(
-                stream_id=f"{p}/trials",
+                stream_id=f"{p}/trials".lower(),
                 t_ns=np.array([m[1] for m in matched], dtype=np.int64),
                 columns={
                     "duration_ns": np.array([m[2] - m[1] for m in matched], dtype=np.int64),
@@ -77,7 +87,7 @@ def trial_stream(session_id: str, trials: Sequence[Trial], mapped: Mapping[str, 
                     "object_name": [m[0].object or "" for m in matched],
                 },
                 info={
-                    "device": f"study file trials, placed by {p}'s annotations",
+                    "device": f"study file trials, placed by the labels in {by}",
                     "clock": st.clock,
                     "participant": p,
                     "frame_id": st.frame_id,

@@ -65,7 +65,8 @@ _COMMON_RATES_HZ = (30.0, 60.0, 72.0, 75.0, 80.0, 90.0, 120.0, 144.0)
 _SR_ORIGIN, _SR_DIRECTION, _SR_PUPIL, _SR_OPENNESS, _SR_SENSOR = 1, 2, 4, 8, 16
 _SRANIPAL_TO_UNITY = np.array([-1.0, 1.0, 1.0])
 _XYZ = "xyz"
-_PARTICIPANT = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
+#: Participant ids as the study file allows them; stream ids use them lower-cased (converters/session.py).
+_PARTICIPANT = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _DELIMITERS = {";": "';'", "\t": "tab", ",": "','"}
 
 
