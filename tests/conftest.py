@@ -409,3 +409,25 @@ def sim_haptic(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("sim") / "haptic"
     simulate_haptic(out, scale="small", seed=0)
     return out
+
+
+@dataclass(frozen=True)
+class DemoRun:
+    out: Path
+    code: int
+    printed: str
+
+
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
+    """``gazelog demo`` run once (small scale) into ``<tmp>/gazelog-demo``, with what it printed."""
+    import contextlib
+    import io
+
+    from gazelog.cli import main
+
+    out = tmp_path_factory.mktemp("demo") / "gazelog-demo"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["demo", "--out", str(out)])
+    return DemoRun(out, code, buf.getvalue())

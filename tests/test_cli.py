@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import FixtureDataset, read_manifest, write_manifest
+from conftest import DemoRun, FixtureDataset, read_manifest, write_manifest
 
 import gazelog
 from gazelog.cli import main
@@ -125,12 +125,11 @@ def test_error_unknown_session(fixture_dataset: FixtureDataset, capsys: pytest.C
     assert capsys.readouterr().err.startswith("error: no session 'zz'; available: h01, s01")
 
 
-def test_demo_writes_a_valid_dataset_and_refuses_to_overwrite(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+def test_demo_converts_both_studies_and_refuses_to_overwrite(
+    demo_run: DemoRun, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out), "--sessions", "1", "--duration", "3", "--seed", "5"]) == 0
-    printed = capsys.readouterr().out
+    out, printed = demo_run.out, demo_run.printed
+    assert demo_run.code == 0, printed
     # The simulated raw studies, each with its study file and ground truth.
     for study in ("handover", "haptic"):
         assert (out / "raw" / study / "study.toml").is_file()
@@ -138,14 +137,20 @@ def test_demo_writes_a_valid_dataset_and_refuses_to_overwrite(
     assert f"simulated handover study: {out / 'raw' / 'handover'} (1 session)" in printed
     dataset = out / "dataset"
     assert f"dataset written to {dataset}" in printed
-    assert "valid (0 errors" in printed
+    assert f"haptic dataset written to {out / 'haptic-dataset'}" in printed
+    assert printed.count("valid (0 errors") == 2
     assert validate_dataset(dataset).ok
+    assert validate_dataset(out / "haptic-dataset").ok
     ds = gazelog.open_dataset(dataset)
-    assert [s.id for s in ds.sessions] == ["s01"]
-    assert ds.session("s01").duration_ns == pytest.approx(3e9, rel=0.05)
+    assert [s.id for s in ds.sessions] == ["pair1_rep1"]
+    assert {c.method for c in ds.session("pair1_rep1").clocks} == {"signal"}
+    evaluation = json.loads((out / "sync" / "sync_evaluation.json").read_text())
+    assert evaluation["summary"]["max_clock_error_ms"] < 5.0
+    assert "sync against the truth: clock error median" in printed
+    assert (out / "sync" / "sync_windows.png").stat().st_size > 10_000
     before = (dataset / "gazelog.json").read_bytes()
 
-    code = main(["demo", "--out", str(out), "--sessions", "1", "--duration", "3"])
+    code = main(["demo", "--out", str(out)])
     assert code != 0
     err = capsys.readouterr().err
     # (the progress display may print a blank line first)
@@ -154,24 +159,17 @@ def test_demo_writes_a_valid_dataset_and_refuses_to_overwrite(
     ]
     assert (dataset / "gazelog.json").read_bytes() == before
 
-    assert (
-        main(
-            [
-                "demo",
-                "--out",
-                str(out),
-                "--sessions",
-                "1",
-                "--duration",
-                "3",
-                "--seed",
-                "6",
-                "--overwrite",
-                "--no-simulate",
-            ]
-        )
-        == 0
-    )
+
+def test_demo_no_simulate_writes_the_synthetic_dataset_and_overwrites(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--sessions", "1", "--duration", "3", "--no-simulate"]) == 0
+    dataset = out / "dataset"
+    ds = gazelog.open_dataset(dataset)
+    assert [s.id for s in ds.sessions] == ["s01"]
+    assert ds.session("s01").duration_ns == pytest.approx(3e9, rel=0.05)
+    before = (dataset / "gazelog.json").read_bytes()
+    args = ["demo", "--out", str(out), "--sessions", "1", "--duration", "3", "--seed", "6", "--no-simulate"]
+    assert main([*args, "--overwrite"]) == 0
     assert not (out / "raw").exists()
     assert (dataset / "gazelog.json").read_bytes() != before
     assert validate_dataset(dataset).ok

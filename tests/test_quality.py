@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import DemoRun
 
 import gazelog.formats
 
@@ -40,16 +41,15 @@ def test_mypy_strict_is_clean(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
-def test_readme_python_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from gazelog.cli import main
-
-    monkeypatch.chdir(tmp_path)
-    assert main(["demo", "--out", "gazelog-demo", "--sessions", "1", "--duration", "3"]) == 0
+def test_readme_python_examples_run(demo_run: DemoRun, monkeypatch: pytest.MonkeyPatch) -> None:
+    # The examples read what `gazelog demo` wrote (./gazelog-demo) and write ./my-dataset next to it.
+    assert demo_run.code == 0
+    monkeypatch.chdir(demo_run.out.parent)
     blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(encoding="utf-8"), re.S)
     assert len(blocks) >= 2
     for block in blocks:
         exec(compile(block, "README.md", "exec"), {"__name__": "readme"})
-    assert (tmp_path / "my-dataset" / "gazelog.json").is_file()
+    assert (demo_run.out.parent / "my-dataset" / "gazelog.json").is_file()
 
 
 def test_ci_runs_the_readme_test_command() -> None:
