@@ -331,7 +331,8 @@ def _add_gaze_rays(sw: SessionWriter, session: SessionInput, solution: SyncSolut
         mount = solution.mount(p)
         if gaze is None or head is None or mount is None:
             continue
-        offset = session.camera_offsets_m.get(p, (0.0, 0.0, 0.0))
+        # The lab's measurement when the study file has one, else the fit's (a few mm off in simulation).
+        offset = session.camera_offsets_m.get(p) or mount.mount_offset_m or (0.0, 0.0, 0.0)
         sw.add_static_transform(f"{p}/head", f"{p}/world_camera_optical", offset, mount.mount_q_xyzw)
         video = next((v for rec in session.recordings for v in rec.videos if v.participant == p), None)
         t, cols = gaze_rays(
@@ -408,6 +409,7 @@ def sync_report_json(solution: SyncSolution) -> dict[str, Any]:
                 confidence=a.confidence,
                 mount_q_xyzw=list(a.mount_q_xyzw),
                 mount_residual_deg=a.mount_residual_deg,
+                mount_offset_m=None if a.mount_offset_m is None else list(a.mount_offset_m),
                 windows=[
                     {"center_ns": w.center_ns, "lag_ns": w.lag_ns, "peak": w.peak, "inlier": bool(ok)}
                     for w, ok in zip(a.windows, a.inliers, strict=True)

@@ -393,11 +393,14 @@ def samples() -> Path:
 
 @pytest.fixture(scope="session")
 def sim_handover(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A small simulated handover study (one session, with a Player export), written once."""
-    from gazelog.simulate.handover import simulate_handover
+    """A small simulated handover study (one session, with a Player export), written once through the CLI.
+
+    Read-only for the tests: a test that changes a file works on a copy.
+    """
+    from gazelog.cli import main
 
     out = tmp_path_factory.mktemp("sim") / "handover"
-    simulate_handover(out, scale="small", seed=0, player_export=True, jobs=2)
+    assert main(["simulate", "handover", "--out", str(out), "--scale", "small", "--player-export", "--jobs", "2"]) == 0
     return out
 
 

@@ -85,19 +85,26 @@ def test_recovered_clocks_and_mounts_match_the_truth(converted: Path, sim_handov
 
 def test_gaze_rays_point_where_the_participant_looked(converted: Path, sim_handover: Path) -> None:
     ds = gazelog.open_dataset(converted)
-    ray = ds.table("gaze_ray", streams=["p1/gaze_ray"])
-    truth = pq.read_table(sim_handover / "truth" / SESSION / "p1_gaze.parquet").to_pandas()
-    t, tt = ray["t"].astype("int64").to_numpy(), truth["t_ns"].to_numpy()
-    i = np.clip(np.searchsorted(tt, t), 1, len(tt) - 1)
-    j = np.where(np.abs(tt[i - 1] - t) < np.abs(tt[i] - t), i - 1, i)
-    assert np.median(np.abs(tt[j] - t)) < 2e6  # the same samples, on a clock within ms of the truth
-    a = ray[["direction_x", "direction_y", "direction_z"]].to_numpy()
-    b = truth[["direction_x", "direction_y", "direction_z"]].to_numpy()[j]
-    ok = np.isfinite(b).all(axis=1)
-    angle = np.degrees(np.arccos(np.clip((a[ok] * b[ok]).sum(axis=1), -1.0, 1.0)))
-    # Calibration error (about 1 degree here) plus the fitted mount's error.
-    assert np.median(angle) < 3.5
-    assert len(ray) > 0.95 * len(truth)
+    for p in ("p1", "p2"):
+        ray = ds.table("gaze_ray", streams=[f"{p}/gaze_ray"])
+        truth = pq.read_table(sim_handover / "truth" / SESSION / f"{p}_gaze.parquet").to_pandas()
+        t, tt = ray["t"].astype("int64").to_numpy(), truth["t_ns"].to_numpy()
+        i = np.clip(np.searchsorted(tt, t), 1, len(tt) - 1)
+        j = np.where(np.abs(tt[i - 1] - t) < np.abs(tt[i] - t), i - 1, i)
+        assert np.median(np.abs(tt[j] - t)) < 2e6  # the same samples, on a clock within ms of the truth
+        assert len(ray) > 0.95 * len(truth)
+        # The ray starts at the camera, the true one at the eyes: compare where they pass the looked-at
+        # point, as the angle the miss subtends at the eyes.
+        d = ray[["direction_x", "direction_y", "direction_z"]].to_numpy()
+        o = ray[["origin_x_m", "origin_y_m", "origin_z_m"]].to_numpy()
+        target = truth[["point_x_m", "point_y_m", "point_z_m"]].to_numpy()[j]
+        eyes = truth[["origin_x_m", "origin_y_m", "origin_z_m"]].to_numpy()[j]
+        ok = np.isfinite(target).all(axis=1)
+        v = target[ok] - o[ok]
+        miss = np.linalg.norm(v - (v * d[ok]).sum(axis=1, keepdims=True) * d[ok], axis=1)
+        angle = np.degrees(np.arctan2(miss, np.linalg.norm(target[ok] - eyes[ok], axis=1)))
+        # Calibration error (about 1 degree in the simulator) plus the fitted mount's error.
+        assert np.median(angle) < 2.0, (p, np.median(angle))
 
 
 def test_trials_are_placed_by_the_hotkey_annotations(converted: Path, sim_handover: Path) -> None:

@@ -281,7 +281,8 @@ def _ros_record(kind: str, msg: Any) -> dict[str, Any]:
 
 
 def _expected_ros_record(kind: str, rec: dict[str, Any]) -> dict[str, Any]:
-    keys = ["t_ns", *(() if kind in ("pose", "point", "joint_state") else ("t_device_ns",)), *kind_spec(kind).column_names]
+    standard = kind in ("pose", "point", "joint_state")
+    keys = ["t_ns", *(() if standard else ("t_device_ns",)), *kind_spec(kind).column_names]
     return {k: rec[k] for k in keys}
 
 

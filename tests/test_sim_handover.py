@@ -35,10 +35,9 @@ def _pldata(path: Path) -> list[tuple[str, dict]]:
 
 
 @pytest.fixture(scope="module")
-def raw(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("sim") / "raw"
-    assert main(["simulate", "handover", "--out", str(out), "--scale", "small", "--player-export", "--jobs", "2"]) == 0
-    return out
+def raw(sim_handover: Path) -> Path:
+    # The suite's one simulated study (conftest), written by `gazelog simulate handover --player-export`.
+    return sim_handover
 
 
 def test_layout_and_study_file(raw: Path) -> None:

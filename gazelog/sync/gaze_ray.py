@@ -85,11 +85,11 @@ def gaze_rays(
     gaze_t = np.asarray(gaze_t, dtype=np.int64)
     head_t = np.asarray(head_t, dtype=np.int64)
     d_cam = camera_directions(gaze_cols, intrinsics)
-    has_dir = np.isfinite(d_cam).all(axis=1)
+    has_dir: npt.NDArray[np.bool_] = np.asarray(np.isfinite(d_cam).all(axis=1), dtype=np.bool_)
     if len(head_t) < 2:
         return np.empty(0, dtype=np.int64), {k: np.empty(0) for k in RAY_COLUMNS}
     pos, q, tracked = _head_at(gaze_t, head_t, head_cols)
-    keep_tracked = np.asarray(has_dir[tracked], dtype=bool)
+    keep_tracked: npt.NDArray[np.bool_] = has_dir[np.asarray(tracked, dtype=np.bool_)]
     head_rot = Rotation.from_quat(q[keep_tracked]) if keep_tracked.any() else None
     t_out = gaze_t[tracked][keep_tracked]
     if head_rot is None:
