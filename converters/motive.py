@@ -237,6 +237,8 @@ def _fast_rows(data: Buffer, header: MotiveHeader, needed: Sequence[int]) -> _Ro
         cols[name] = arr
         nulls += col.null_count
     del table
+    # The parse's buffers (about twice the file) would otherwise stay in pyarrow's pool until exit.
+    pa.default_memory_pool().release_unused()
     frame_f, time_s = cols[names[0]], cols[names[header.time_column]]
     keep: BoolArray | None = None
     if np.isnan(frame_f).any() or np.isnan(time_s).any():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from gazelog.clock import ClockModel
 from gazelog.converters.source import ClockInfo, DeviceStream, DeviceVideo, SourceRecording
 from gazelog.converters.trials import trial_stream
 from gazelog.errors import InvalidDataError, SourceFormatError
+from gazelog.formats.content import file_sha256
 from gazelog.formats.kinds import KINDS, StreamKind
 from gazelog.formats.manifest import SessionInfo
 from gazelog.formats.writer import DatasetWriter, SessionWriter
@@ -235,7 +237,12 @@ def write_session(
             infos.setdefault(c.clock_id, c)
     anchors = [a for rec in recs for a in rec.anchors]
     pairs = head_camera_pairs(session.participants, streams, videos)
-    solution = solve_session(list(infos.values()), anchors, pairs, _spans(recs))
+    with ThreadPoolExecutor(max_workers=1) as hasher:
+        # The sources' digests (the world videos are large) are computed while the clocks are solved.
+        sources = [(path, role) for rec in recs for path, role in rec.files if path.is_file()]
+        digests = [hasher.submit(file_sha256, path) for path, _ in sources]
+        solution = solve_session(list(infos.values()), anchors, pairs, _spans(recs))
+        hashed = [(path, role, d.result()) for (path, role), d in zip(sources, digests, strict=True)]
     origins = _origins(recs)
     mapped: dict[str, tuple[IntArray, dict[str, Any], DeviceStream]] = {}
     device_times: dict[str, IntArray] = {}
@@ -273,9 +280,8 @@ def write_session(
             sw.add_static_transform(tf.parent, tf.child, tf.translation_m, tf.rotation_xyzw)
         for att in rec.attachments:
             sw.add_attachment(att.name, att.data, att.media_type)
-        for path, role in rec.files:
-            if path.is_file():
-                sw.add_source(path, role=role)
+    for path, role, digest in hashed:
+        sw.add_source(path, role=role, sha256=digest)
     sw.add_attachment(SYNC_REPORT_ATTACHMENT, json.dumps(sync_report_json(solution)).encode(), SYNC_REPORT_MEDIA_TYPE)
     return sw.commit(), solution
 

@@ -159,11 +159,23 @@ def _past_end(path: Path, i: int, n: int) -> SourceFormatError:
     )
 
 
+#: Skip ahead by seeking rather than reading packets when the next wanted frame is this far on.
+SEEK_FRAMES = 60
+
+
 def _gray_mjpeg(path: Path, idx: list[int], reduce: int) -> Iterator[tuple[int, npt.NDArray[np.uint8]]]:
     flag = _REDUCED_FLAGS[reduce]
     with _open(path, raw=True) as cap:
         pos = 0
         for want in idx:
+            if want - pos > SEEK_FRAMES and cap.set(cv2.CAP_PROP_POS_FRAMES, want):
+                # Every MJPEG frame is a key frame, so a seek lands exactly; trust it only if it says so.
+                landed = int(cap.get(cv2.CAP_PROP_POS_FRAMES))
+                if landed == want:
+                    pos = want
+                else:
+                    cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+                    pos = 0
             while pos < want:
                 if not cap.grab():
                     raise _past_end(path, want, pos)

@@ -409,12 +409,16 @@ class SessionWriter:
             )
         self._mcap_metadata[name] = {str(k): str(v) for k, v in record.items()}
 
-    def add_source(self, path: str | Path, *, role: str = "", name: str | None = None) -> None:
-        """Record a source file in the provenance (its sha256 and size); ``name`` is how to list it."""
+    def add_source(
+        self, path: str | Path, *, role: str = "", name: str | None = None, sha256: str | None = None
+    ) -> None:
+        """Record a source file in the provenance (its sha256 and size); ``name`` is how to list it.
+
+        ``sha256`` is the file's digest when the caller computed it already (say, while doing other work).
+        """
         p = Path(path)
-        self._sources.append(
-            {"path": name or str(p), "sha256": file_sha256(p), "size_bytes": p.stat().st_size, "role": role}
-        )
+        digest = sha256 if sha256 is not None else file_sha256(p)
+        self._sources.append({"path": name or str(p), "sha256": digest, "size_bytes": p.stat().st_size, "role": role})
 
     # -- committing -------------------------------------------------------------------
     def __enter__(self) -> SessionWriter:

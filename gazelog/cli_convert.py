@@ -160,6 +160,14 @@ def _convert_study(args: argparse.Namespace, out: Console, err: Console, bar: An
             err.print(f"error: session {o.session_id}: {o.error}", markup=False, highlight=False, soft_wrap=True)
         for w in o.warnings:
             err.print(f"warning: session {o.session_id}: {w}", markup=False, highlight=False, soft_wrap=True)
+        if o.skipped_records:
+            err.print(
+                f"warning: session {o.session_id}: {o.skipped_records} bad records skipped (--lenient; see the "
+                "session's skipped_records and skipped_record_examples)",
+                markup=False,
+                highlight=False,
+                soft_wrap=True,
+            )
     counts = summary(outcomes)
     out.print(
         f"{args.out}: {counts['converted']} sessions converted, {counts['skipped']} already there, "

@@ -20,6 +20,7 @@ clock of the session (then its device time is taken as the session time, with a 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,6 +33,8 @@ from gazelog.sync.align import CameraHeadAlignment, align_camera_to_head
 from gazelog.sync.anchors import AnchorEstimate, LinearMap, from_anchors
 
 Node = tuple[str, int]
+#: Signal fits run this many at a time.
+FIT_THREADS = 2
 #: A fit below this confidence is kept but reported as a warning.
 CONFIDENCE_WARNING = 0.5
 #: Margin of a clock segment's validity beyond its first and last sample.
@@ -98,35 +101,44 @@ def _guess(est: dict[Node, AnchorEstimate], cam: Node, head: Node, t_cam: int, t
     return t_head - t_cam, 30_000_000_000
 
 
+def _fit_one(pair: HeadCameraPair, s: int, est: dict[Node, AnchorEstimate], align: Aligner) -> LinkFit:
+    v, h = pair.video, pair.head
+    m = _mask(v.segment, len(v.t_device_ns), s)
+    cam, head = (v.clock, s), (h.clock, 0)
+    t_cam = int(v.t_device_ns[m][0]) if m.any() else 0
+    offset, max_lag = _guess(est, cam, head, t_cam, int(h.t_device_ns[0]) if h.count else 0)
+    q = np.column_stack([h.columns[c] for c in ("qx", "qy", "qz", "qw")])
+    try:
+        if v.intrinsics is None:
+            raise SyncError(f"{v.stream_id}: no camera intrinsics, so no rotation speed from the video")
+        a = align(
+            h.t_device_ns,
+            q,
+            video=v.path,
+            video_t_ns=v.t_device_ns[m],
+            frame_index=v.frame_index[m],
+            intrinsics=v.intrinsics,
+            initial_offset_ns=offset,
+            max_lag_ns=max_lag,
+            head_p_m=np.column_stack([h.columns[c] for c in ("x_m", "y_m", "z_m")]),
+        )
+        return LinkFit(pair.participant, cam, head, a)
+    except SyncError as exc:
+        return LinkFit(pair.participant, cam, head, None, exc.message)
+
+
 def _fit_links(pairs: Sequence[HeadCameraPair], est: dict[Node, AnchorEstimate], align: Aligner) -> list[LinkFit]:
-    fits: list[LinkFit] = []
-    for pair in pairs:
-        v, h = pair.video, pair.head
-        segs = [0] if v.segment is None else sorted(set(np.asarray(v.segment).tolist()))
-        for s in segs:
-            m = _mask(v.segment, len(v.t_device_ns), s)
-            cam, head = (v.clock, s), (h.clock, 0)
-            t_cam = int(v.t_device_ns[m][0]) if m.any() else 0
-            offset, max_lag = _guess(est, cam, head, t_cam, int(h.t_device_ns[0]) if h.count else 0)
-            q = np.column_stack([h.columns[c] for c in ("qx", "qy", "qz", "qw")])
-            try:
-                if v.intrinsics is None:
-                    raise SyncError(f"{v.stream_id}: no camera intrinsics, so no rotation speed from the video")
-                a = align(
-                    h.t_device_ns,
-                    q,
-                    video=v.path,
-                    video_t_ns=v.t_device_ns[m],
-                    frame_index=v.frame_index[m],
-                    intrinsics=v.intrinsics,
-                    initial_offset_ns=offset,
-                    max_lag_ns=max_lag,
-                    head_p_m=np.column_stack([h.columns[c] for c in ("x_m", "y_m", "z_m")]),
-                )
-                fits.append(LinkFit(pair.participant, cam, head, a))
-            except SyncError as exc:
-                fits.append(LinkFit(pair.participant, cam, head, None, exc.message))
-    return fits
+    jobs = [
+        (pair, s)
+        for pair in pairs
+        for s in ([0] if pair.video.segment is None else sorted(set(np.asarray(pair.video.segment).tolist())))
+    ]
+    if len(jobs) <= 1:
+        return [_fit_one(pair, s, est, align) for pair, s in jobs]
+    # Threads, not processes: decoding, optical flow and the FFTs release the GIL, and the
+    # arrays stay shared. Two fits at a time use the two cores a session's worker has.
+    with ThreadPoolExecutor(max_workers=FIT_THREADS) as pool:
+        return list(pool.map(lambda job: _fit_one(job[0], job[1], est, align), jobs))
 
 
 def _reference(nodes: Sequence[Node], est: dict[Node, AnchorEstimate], unix: set[str]) -> Node | None:
