@@ -205,7 +205,7 @@ class _Phases:
 def _instrument(ph: _Phases) -> None:
     """Timers around the library's steps (in this process only; the library is not changed)."""
     import gazelog.formats.session_files as files
-    from gazelog.converters import motive, pupil, session, study, video
+    from gazelog.converters import motive, motive_rows, pupil, session, study, video
     from gazelog.formats import writer
     from gazelog.sync import align, camera_motion
 
@@ -215,8 +215,8 @@ def _instrument(ph: _Phases) -> None:
     ph.wrap(pupil, "_gaze_stream", lambda rd, *a, **k: f"  gaze rows -> stream {rd.participant}")
     ph.wrap(pupil, "_pupil_streams", lambda rd, *a, **k: f"  pupil rows -> streams {rd.participant}")
     ph.wrap(motive, "read_header", "  motive header")
-    ph.wrap(motive, "_fast_rows", "  motive rows (pyarrow CSV)")
-    ph.wrap(motive, "_slow_rows", "  motive rows (slow path)")
+    ph.wrap(motive_rows, "_fast_rows", "  motive rows (pyarrow CSV)")
+    ph.wrap(motive_rows, "_slow_rows", "  motive rows (slow path)")
     ph.wrap(motive, "_pose_stream", "  motive pose streams")
     ph.wrap(motive, "_point_stream", "  motive marker streams")
     ph.wrap(session, "solve_session", "sync: solve_session")

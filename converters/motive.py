@@ -1,9 +1,10 @@
 """OptiTrack Motive CSV exports (format 1.21–1.25) → a :class:`SourceRecording` of poses and markers.
 
-The header is parsed in Python (:mod:`gazelog.converters.motive_header`); the data rows go to
-``pyarrow.csv`` as float64 columns (empty cell = null) and are worked on as numpy arrays. Any
-row pyarrow refuses (a truncated line, a non-numeric cell) sends the file through a slower
-line-by-line reader that names the line and column, or skips the row in lenient mode.
+The header is parsed in Python (:mod:`gazelog.converters.motive_header`) and planned into
+streams (:mod:`gazelog.converters.motive_plan`); the data rows go to ``pyarrow.csv`` as float64
+columns, or line by line when pyarrow refuses one (:mod:`gazelog.converters.motive_rows`), and
+are worked on as numpy arrays. Here: the entry point, device time and its anchor, and the pose
+and point streams in the canonical frame.
 
 Device time is ``round(Frame * 1e9 / Export Frame Rate)``: Motive 2/3 round ``Time`` to whole
 milliseconds, so ``Time`` only checks the frames. ``Capture Start Time`` (local time, ms
@@ -13,31 +14,27 @@ resolution) anchors frame 0; see :func:`read_motive`.
 from __future__ import annotations
 
 import contextlib
-import functools
 import mmap
 import os
-import re
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import pyarrow as pa
-import pyarrow.csv as pacsv
 from scipy.spatial.transform import Rotation
 
 from gazelog.converters.motive_header import (
-    Block,
     Buffer,
     MotiveHeader,
     local_to_unix_ns,
     parse_capture_start,
     read_header,
 )
+from gazelog.converters.motive_plan import StreamSpec, plan_streams
+from gazelog.converters.motive_rows import Rows, check_order, read_rows
 from gazelog.converters.source import ClockAnchor, ClockInfo, DeviceStream, Problems, SourceRecording
-from gazelog.errors import MissingFileError, UsageError
+from gazelog.errors import MissingFileError
 from gazelog.formats.kinds import StreamKind
 from gazelog.frames import MOTIVE_Y_UP
 from gazelog.timebase import NS_PER_S
@@ -50,297 +47,10 @@ BoolArray = npt.NDArray[np.bool_]
 
 #: One standard deviation of ``Capture Start Time`` as Unix time: an unsynchronised PC clock.
 ANCHOR_UNCERTAINTY_NS = 1_000_000_000
-#: ``Time`` may differ from ``Frame / rate`` by Motive's ms rounding (plus printing slack).
-TIME_TOLERANCE_S = 1.5e-3
-TIME_TOLERANCE_REL = 1e-6
 #: Motive prints unit quaternions with 6 decimals; a norm further from 1 is a corrupt cell.
 QUATERNION_NORM_TOLERANCE = 1e-3
-POSE_TYPES = ("Rigid Body", "Bone")
-RB_MARKER_TYPES = ("Rigid Body Marker", "Bone Marker")
-MARKER_TYPES = ("Marker",)
-POSE_QUALITY = ("Mean Marker Error", "Error Per Marker")
-_NUMBER = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
-_INTEGER = re.compile(rb"[+-]?\d+(?:\.0*)?")
-_SLUG = re.compile(r"[^a-z0-9_.-]")
 #: Canonical axes in Motive coordinates (rows), from the frame mapping the converter applies.
 _BASIS = np.asarray(MOTIVE_Y_UP.basis)
-
-
-@dataclass(frozen=True)
-class _Spec:
-    """One output stream: its block, id and the source columns it reads."""
-
-    block: Block
-    kind: StreamKind
-    stream_id: str
-    participant: str | None
-    position: tuple[int, ...]
-    rotation: tuple[int, ...] = ()
-    quality: int | None = None
-
-    @property
-    def columns(self) -> tuple[int, ...]:
-        extra = () if self.quality is None else (self.quality,)
-        return (*self.rotation, *self.position, *extra)
-
-
-@dataclass(frozen=True)
-class _Rows:
-    """The data rows that parsed: frame numbers, ``Time`` and the needed columns (NaN = empty)."""
-
-    frame: IntArray
-    time_s: FloatArray
-    values: dict[int, FloatArray]
-    #: Physical line number of every row (computed on first use: only errors need it).
-    lines: Callable[[], IntArray]
-    empty_rows: int
-    #: Empty cells among the needed columns, when known without a scan.
-    empty_cells: int | None
-
-    def line(self, i: int) -> int:
-        return int(self.lines()[i])
-
-    def subset(self, keep: BoolArray, *, empty_rows: int | None = None) -> _Rows:
-        """The rows where ``keep`` is true."""
-        parent = self.lines
-
-        @functools.cache
-        def lines() -> IntArray:
-            return parent()[keep]
-
-        return _Rows(
-            self.frame[keep],
-            self.time_s[keep],
-            {j: v[keep] for j, v in self.values.items()},
-            lines,
-            self.empty_rows if empty_rows is None else empty_rows,
-            None,
-        )
-
-
-def _slug(name: str) -> str:
-    return _SLUG.sub("_", name.lower()) or "unnamed"
-
-
-def _unique(stream_id: str, used: set[str]) -> str:
-    out, k = stream_id, 2
-    while out in used:
-        out, k = f"{stream_id}_{k}", k + 1
-    used.add(out)
-    return out
-
-
-def _xyz(header: MotiveHeader, block: Block, kind: str, axes: str, *, problems: Problems) -> tuple[int, ...]:
-    cols = [block.find((kind,), a) for a in axes]
-    found = [c.index for c in cols if c is not None]
-    if len(found) != len(axes):
-        problems.bad(
-            f"line {header.axis_line}",
-            found=f"{block.type} {block.name!r} without all of its {kind} {', '.join(axes)} columns",
-            expected=f"{kind} {'/'.join(axes)} columns for every {block.type}",
-        )
-        return ()
-    return tuple(found)
-
-
-def _plan(
-    header: MotiveHeader,
-    rigid_bodies: Mapping[str, tuple[str | None, str]],
-    *,
-    markers: bool,
-    problems: Problems,
-    warnings: list[str],
-) -> tuple[list[_Spec], list[str]]:
-    """The streams to build, in file order (poses, then rigid-body markers, then markers)."""
-    used: set[str] = set()
-    seen_roles: dict[tuple[str | None, str], str] = {}
-    for name, (participant, role) in rigid_bodies.items():
-        if (participant, role) in seen_roles:
-            raise UsageError(f"rigid bodies {seen_roles[participant, role]!r} and {name!r} both map to {role!r}")
-        seen_roles[participant, role] = name
-    owner: dict[str, str | None] = {}  # asset id or name → participant, for the markers of a body
-    specs: dict[StreamKind, list[_Spec]] = {StreamKind.POSE: [], StreamKind.POINT: []}
-    rb_markers: list[_Spec] = []
-    ignored: list[str] = []
-    local = header.coordinate_space.casefold() == "local"
-    rot_axes = "XYZW" if header.is_quaternion else header.rotation_type
-    for b in header.blocks:
-        if b.type in POSE_TYPES:
-            if b.type == "Bone" and local:
-                ignored.append(f"{b.type}: {b.name}")
-                continue
-            rot = _xyz(header, b, "Rotation", rot_axes, problems=problems)
-            pos = _xyz(header, b, "Position", "XYZ", problems=problems)
-            if not rot or not pos:
-                continue
-            participant, role = rigid_bodies.get(b.name, (None, "")) if b.type == "Rigid Body" else (None, "")
-            sid = f"motive/{_slug(b.name)}"
-            if role:
-                sid = role if participant is None else f"{participant}/{role}"
-            owner[b.asset_id] = owner[b.name] = participant
-            quality = next((c.index for c in b.columns if c.kind in POSE_QUALITY), None)
-            specs[StreamKind.POSE].append(_Spec(b, StreamKind.POSE, _unique(sid, used), participant, pos, rot, quality))
-        elif b.type in RB_MARKER_TYPES + MARKER_TYPES:
-            if not markers:
-                continue
-            pos = _xyz(header, b, "Position", "XYZ", problems=problems)
-            if not pos:
-                continue
-            rb = b.type in RB_MARKER_TYPES
-            sid = f"motive/{'rb_markers' if rb else 'markers'}/{_slug(b.name)}"
-            spec = _Spec(b, StreamKind.POINT, sid, None, pos)
-            (rb_markers if rb else specs[StreamKind.POINT]).append(spec)
-        else:
-            ignored.append(f"{b.type or '(no type)'}: {b.name}")
-    missing = sorted(set(rigid_bodies) - {s.block.name for s in specs[StreamKind.POSE]})
-    if missing:
-        warnings.append(f"rigid bodies not in the take: {', '.join(missing)}")
-    points = []
-    for s in rb_markers + specs[StreamKind.POINT]:
-        who = owner.get(s.block.asset_id) if s.block.type in RB_MARKER_TYPES else owner.get(s.block.name.split(":")[0])
-        points.append(_Spec(s.block, s.kind, _unique(s.stream_id, used), who, s.position))
-    return specs[StreamKind.POSE] + points, ignored
-
-
-# --- data rows -------------------------------------------------------------------------------
-
-
-def _fast_rows(data: Buffer, header: MotiveHeader, needed: Sequence[int]) -> _Rows | None:
-    """The rows through ``pyarrow.csv``; ``None`` when anything is off (the slow reader then says what)."""
-    names = [f"c{j}" for j in range(header.n_fields)]
-    include = [names[0], names[header.time_column], *(names[j] for j in needed)]
-    try:
-        table = pacsv.read_csv(
-            pa.BufferReader(pa.py_buffer(data).slice(header.data_offset)),
-            read_options=pacsv.ReadOptions(column_names=names, block_size=1 << 22),
-            parse_options=pacsv.ParseOptions(delimiter=",", ignore_empty_lines=True),
-            convert_options=pacsv.ConvertOptions(
-                column_types=dict.fromkeys(include, pa.float64()),
-                include_columns=include,
-                null_values=[""],
-                strings_can_be_null=False,
-                quoted_strings_can_be_null=False,
-            ),
-        )
-    except (pa.ArrowInvalid, pa.ArrowTypeError):
-        return None
-    # pyarrow reads "nan"/"inf" text as numbers; every spelling of those has an n or N, and
-    # nothing else in Motive's data does, so the per-column check only runs when one is there.
-    suspicious = data.find(b"n", header.data_offset) >= 0 or data.find(b"N", header.data_offset) >= 0
-    cols: dict[str, FloatArray] = {}
-    nulls = 0
-    for name in include:
-        col = table.column(name)
-        arr = np.asarray(col.to_numpy(), dtype=np.float64)
-        if suspicious and int(np.count_nonzero(~np.isfinite(arr))) != col.null_count:
-            return None
-        cols[name] = arr
-        nulls += col.null_count
-    del table
-    # The parse's buffers (about twice the file) would otherwise stay in pyarrow's pool until exit.
-    pa.default_memory_pool().release_unused()
-    frame_f, time_s = cols[names[0]], cols[names[header.time_column]]
-    keep: BoolArray | None = None
-    if np.isnan(frame_f).any() or np.isnan(time_s).any():
-        no_frame = np.isnan(frame_f)
-        empty = no_frame & np.isnan(time_s)
-        for j in needed:
-            empty &= np.isnan(cols[names[j]])
-        if not np.array_equal(no_frame, empty) or np.isnan(time_s[~empty]).any():
-            return None
-        keep = ~empty
-        nulls -= int(np.count_nonzero(empty)) * len(include)
-    fr = frame_f if keep is None else frame_f[keep]
-    if fr.size and not (np.all(np.floor(fr) == fr) and float(np.abs(fr).max()) < 2.0**53):
-        return None
-    first = header.axis_line + 1
-    offset = header.data_offset
-
-    @functools.cache
-    def lines() -> IntArray:
-        nonblank = np.fromiter((len(x) > 0 for x in data[offset:].splitlines()), dtype=bool)
-        out = first + np.flatnonzero(nonblank)
-        return np.asarray(out if keep is None else out[keep], dtype=np.int64)
-
-    frames = np.nan_to_num(frame_f).astype(np.int64)
-    rows = _Rows(frames, time_s, {j: cols[names[j]] for j in needed}, lines, 0, nulls)
-    return rows if keep is None else rows.subset(keep, empty_rows=int(np.count_nonzero(~keep)))
-
-
-def _slow_rows(data: Buffer, header: MotiveHeader, needed: Sequence[int], problems: Problems) -> _Rows:
-    """Line by line: the first bad line is an error naming it (lenient: skipped and counted)."""
-    n_fields, tcol = header.n_fields, header.time_column
-    labels = {c.index: c.label for b in header.blocks for c in b.columns}
-    frames: list[int] = []
-    rows: list[list[float]] = []
-    line_nos: list[int] = []
-    empty_rows = 0
-    for k, raw in enumerate(data[header.data_offset :].splitlines()):
-        line = header.axis_line + 1 + k
-        if not raw.strip():
-            continue
-        cells = raw.split(b",")
-        if len(cells) < n_fields or any(c.strip() for c in cells[n_fields:]):
-            short = "" if len(cells) > n_fields else "; the line looks truncated"
-            where = f"{n_fields} fields like the axis row (line {header.axis_line}){short}"
-            problems.bad(f"line {line}", found=f"{len(cells)} fields", expected=where)
-            continue
-        vals: list[float] = []
-        for j in (0, tcol, *needed):
-            cell = cells[j].strip().strip(b'"')
-            if not cell:
-                vals.append(np.nan)
-            elif (_INTEGER if j == 0 else _NUMBER).fullmatch(cell):
-                vals.append(float(cell))
-            else:
-                name = "Frame" if j == 0 else header.time_label if j == tcol else labels.get(j, "")
-                what = "an integer frame number" if j == 0 else "a number or an empty cell"
-                problems.bad(
-                    f"line {line}, column {j + 1} ({name})", found=repr(cell.decode(errors="replace")), expected=what
-                )
-                break
-        else:
-            if np.isnan(vals[0]) or np.isnan(vals[1]):
-                if all(np.isnan(v) for v in vals):
-                    empty_rows += 1
-                    continue
-                j, name = (0, "Frame") if np.isnan(vals[0]) else (tcol, header.time_label)
-                problems.bad(f"line {line}, column {j + 1} ({name})", found="an empty cell", expected="a number")
-                continue
-            frames.append(int(vals[0]))
-            rows.append(vals)
-            line_nos.append(line)
-    grid = np.array(rows, dtype=np.float64).reshape(len(rows), 2 + len(needed))
-    lines_arr = np.array(line_nos, dtype=np.int64)
-    values = {j: np.ascontiguousarray(grid[:, 2 + i]) for i, j in enumerate(needed)}
-    return _Rows(np.array(frames, dtype=np.int64), grid[:, 1].copy(), values, lambda: lines_arr, empty_rows, None)
-
-
-def _check_order(header: MotiveHeader, rows: _Rows, problems: Problems) -> BoolArray:
-    """Rows to keep: frames strictly increasing, ``Time`` consistent with ``Frame / rate``."""
-    f = rows.frame
-    bad_order = np.zeros(f.size, dtype=bool)
-    prev = np.maximum.accumulate(f)
-    if f.size > 1:
-        bad_order[1:] = f[1:] <= prev[:-1]
-    expected_s = f.astype(np.float64) / header.export_rate_hz
-    bad_time = np.abs(rows.time_s - expected_s) > TIME_TOLERANCE_S + TIME_TOLERANCE_REL * np.abs(expected_s)
-    for i in np.flatnonzero(bad_order | bad_time):
-        line = rows.line(int(i))
-        if bad_order[i]:
-            what = "a duplicated" if f[i] == prev[i - 1] else "a backwards"
-            problems.bad(
-                f"line {line}",
-                found=f"{what} frame {int(f[i])} after frame {int(prev[i - 1])}",
-                expected="strictly increasing Frame numbers (gaps are allowed)",
-            )
-        else:
-            problems.bad(
-                f"line {line}, column {header.time_column + 1} ({header.time_label})",
-                found=f"{float(rows.time_s[i])!r} s at frame {int(f[i])}",
-                expected=f"Frame / Export Frame Rate = {expected_s[i]:.6f} s within {TIME_TOLERANCE_S * 1e3:g} ms",
-            )
-    return ~(bad_order | bad_time)
 
 
 def _frame_ns(frame: IntArray, rate_hz: float) -> IntArray:
@@ -371,7 +81,7 @@ def _device(header: MotiveHeader) -> str:
     return f"OptiTrack Motive (CSV format {header.format_version})"
 
 
-def _base_meta(s: _Spec) -> dict[str, Any]:
+def _base_meta(s: StreamSpec) -> dict[str, Any]:
     return {"motive_type": s.block.type, "motive_name": s.block.name, "motive_id": s.block.asset_id}
 
 
@@ -383,7 +93,7 @@ def _finite(cols: Sequence[FloatArray]) -> BoolArray:
 
 
 def _pose_stream(
-    header: MotiveHeader, s: _Spec, rows: _Rows, *, t_ns: IntArray, clock: str, problems: Problems
+    header: MotiveHeader, s: StreamSpec, rows: Rows, *, t_ns: IntArray, clock: str, problems: Problems
 ) -> DeviceStream | None:
     rot = [rows.values[j] for j in s.rotation]
     pos = [rows.values[j] for j in s.position]
@@ -448,7 +158,9 @@ def _pose_stream(
     )
 
 
-def _point_stream(header: MotiveHeader, s: _Spec, rows: _Rows, *, t_ns: IntArray, clock: str) -> DeviceStream | None:
+def _point_stream(
+    header: MotiveHeader, s: StreamSpec, rows: Rows, *, t_ns: IntArray, clock: str
+) -> DeviceStream | None:
     pos = [rows.values[j] for j in s.position]
     seen = _finite(pos)
     n_seen = int(np.count_nonzero(seen))
@@ -541,10 +253,10 @@ def _convert(
     header = read_header(path, data)
     problems = Problems(path, lenient=lenient)
     warnings = list(header.warnings)
-    specs, ignored = _plan(header, rigid_bodies, markers=markers, problems=problems, warnings=warnings)
+    specs, ignored = plan_streams(header, rigid_bodies, markers=markers, problems=problems, warnings=warnings)
     needed = sorted({j for s in specs for j in s.columns})
-    rows = _fast_rows(data, header, needed) or _slow_rows(data, header, needed, problems)
-    keep = _check_order(header, rows, problems)
+    rows = read_rows(data, header, needed, problems)
+    keep = check_order(header, rows, problems)
     if not keep.all():
         rows = rows.subset(keep)
     t_ns = _frame_ns(rows.frame, header.export_rate_hz)
