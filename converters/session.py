@@ -180,7 +180,7 @@ def _sorted_stream(st: DeviceStream, model: ClockModel, origin: str) -> tuple[In
     return t_sorted, st.t_device_ns[order], cols
 
 
-def _frames_subset(images: Iterator[bytes], wanted: IntArray) -> Iterator[bytes]:
+def _frames_subset(images: Iterator[bytes], wanted: IntArray, path: Path) -> Iterator[bytes]:
     """The images at the (increasing) frame indices ``wanted`` out of every frame of the file."""
     want = iter(wanted.tolist())
     nxt = next(want, None)
@@ -192,7 +192,7 @@ def _frames_subset(images: Iterator[bytes], wanted: IntArray) -> Iterator[bytes]
             nxt = next(want, None)
     if nxt is not None:
         raise SourceFormatError(
-            "world video", location=f"frame {nxt}", found="the end of the video", expected="a frame for each timestamp"
+            path, location=f"frame {nxt}", found="the end of the video", expected="a frame for each timestamp"
         )
 
 
@@ -311,7 +311,7 @@ def _add_videos(
             )
         images = None
         if mode == "jpeg" and v.path.exists():
-            images = _frames_subset(jpeg_frames(v.path), v.frame_index)
+            images = _frames_subset(jpeg_frames(v.path), v.frame_index, v.path)
         gaze = v.gaze_stream if v.gaze_stream in mapped else None
         sw.add_video(
             v.stream_id,

@@ -256,3 +256,22 @@ def test_single_source_commands_write_valid_sessions(
     # The same session again needs --overwrite (exit code 3: the session exists).
     assert main(["convert", "motive", str(csv), "--out", str(out), "--session", "mocap"]) == 3
     assert "already in the dataset" in capsys.readouterr().err
+
+
+def test_a_truncated_world_video_fails_naming_the_file(sim_handover: Path, tmp_path: Path) -> None:
+    import cv2
+
+    raw = _linked_copy(sim_handover, tmp_path / "raw")
+    video = raw / "sessions" / SESSION / "pupil" / "p1" / "000" / "world.mp4"
+    video.unlink()
+    # Ten frames where the timestamps promise two thousand.
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480))
+    for i in range(10):
+        writer.write(np.full((480, 640, 3), 20 * i, dtype=np.uint8))
+    writer.release()
+    out = tmp_path / "ds"
+    failed = convert_study(raw / "study.toml", out, jobs=1, video="jpeg")[0]
+    assert failed.status == "failed"
+    assert "world.mp4" in failed.error
+    assert "frame" in failed.error
+    assert not out.exists()

@@ -99,6 +99,9 @@ def bearing_table(intrinsics: CameraIntrinsics, reduce: int) -> tuple[FloatArray
 
 
 def _bearings(tab_x: npt.NDArray[np.float32], tab_y: npt.NDArray[np.float32], px: FloatArray) -> FloatArray:
+    if not len(px):
+        # A featureless frame (lens cap, a blank wall): OpenCV refuses an empty map.
+        return np.empty((0, 3), dtype=np.float64)
     mx = px[:, 0].astype(np.float32).reshape(1, -1)
     my = px[:, 1].astype(np.float32).reshape(1, -1)
     x = cv2.remap(tab_x, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).ravel()

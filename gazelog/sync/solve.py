@@ -24,6 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 
 from gazelog.clock import ClockModel
@@ -125,6 +126,9 @@ def _fit_one(pair: HeadCameraPair, s: int, est: dict[Node, AnchorEstimate], alig
         return LinkFit(pair.participant, cam, head, a)
     except SyncError as exc:
         return LinkFit(pair.participant, cam, head, None, exc.message)
+    except cv2.error as exc:
+        # Video OpenCV cannot work on (odd sizes, a broken stream) spoils the fit, not the session.
+        return LinkFit(pair.participant, cam, head, None, f"OpenCV failed on {v.path.name}: {exc.msg}")
 
 
 def _fit_links(pairs: Sequence[HeadCameraPair], est: dict[Node, AnchorEstimate], align: Aligner) -> list[LinkFit]:
