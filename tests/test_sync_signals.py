@@ -23,7 +23,7 @@ from gazelog.converters.video import gray_frames, jpeg_frames, video_codec
 from gazelog.errors import MissingFileError, SourceFormatError, SyncError, UsageError
 from gazelog.formats.mcap_io import CameraIntrinsics
 from gazelog.sync.align import align_camera_to_head
-from gazelog.sync.camera_motion import camera_angular_velocity
+from gazelog.sync.camera_motion import FlowPoints, camera_angular_velocity, refine_mount
 from gazelog.sync.motion import body_angular_velocity
 from gazelog.sync.xcorr import estimate_lag, huber_line
 
@@ -286,6 +286,71 @@ def test_camera_angular_velocity_of_a_rendered_rotation(
     expect = [t_ns[i] + (t_ns[i + 1] - t_ns[i]) // 2 for i in (*range(5, 10), *range(30, 33))]
     np.testing.assert_array_equal(part.t_device_ns, expect)
     np.testing.assert_allclose(part.omega_rad_s, motion.omega_rad_s[np.isin(motion.t_device_ns, expect)], atol=0.02)
+
+
+# --- mount refinement on feature tracks -------------------------------------------------------
+
+TRACK_MOUNT = Rotation.from_euler("xyz", [-100.0, 5.0, -88.0], degrees=True).as_matrix()
+TRACK_OFFSET_M = np.array([0.025, -0.035, 0.035])
+
+
+def _static_scene_tracks(
+    seed: int, pairs: int = 40, points: int = 30, focal: float = 205.0
+) -> tuple[FlowPoints, F64, F64, F64]:
+    """Frame pairs of a head turning 2-15° and moving a few millimetres, with static points 0.4-3 m away.
+
+    Returns the tracks (bearings with 0.3 px of noise) and the head's rotations at both ends
+    and shift (head frame ``a``), as :func:`refine_mount` takes them.
+    """
+    rng = np.random.default_rng(seed)
+    ra, rb, shift, bear_a, bear_b = [], [], [], [], []
+    for _ in range(pairs):
+        q0 = Rotation.from_rotvec(rng.normal(0.0, 0.3, 3))
+        axis = rng.normal(size=3)
+        turn = Rotation.from_rotvec(np.radians(rng.uniform(2.0, 15.0)) * axis / np.linalg.norm(axis))
+        r0, r1 = q0.as_matrix(), (q0 * turn).as_matrix()
+        p0 = rng.normal(0.0, 0.1, 3)
+        p1 = p0 + rng.normal(0.0, 0.004, 3)
+        c0, c1 = p0 + r0 @ TRACK_OFFSET_M, p1 + r1 @ TRACK_OFFSET_M
+        ray = np.column_stack([rng.uniform(-0.6, 0.6, (points, 2)), np.ones(points)])
+        ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+        world = c0 + (ray * rng.uniform(0.4, 3.0, (points, 1))) @ (r0 @ TRACK_MOUNT).T
+        for c, r, out in ((c0, r0, bear_a), (c1, r1, bear_b)):
+            v = (world - c) @ (r @ TRACK_MOUNT)
+            v = v / np.linalg.norm(v, axis=1, keepdims=True) + rng.normal(0.0, 0.3 / focal, v.shape)
+            out.append(v / np.linalg.norm(v, axis=1, keepdims=True))
+        ra.append(r0)
+        rb.append(r1)
+        shift.append(r0.T @ (p1 - p0))
+    t = np.arange(pairs, dtype=np.int64) * 1_000_000_000
+    flow = FlowPoints(
+        t, t + 333_333_333, np.repeat(np.arange(pairs), points), np.concatenate(bear_a), np.concatenate(bear_b)
+    )
+    return flow, np.array(ra), np.array(rb), np.array(shift)
+
+
+@pytest.mark.parametrize("seed", [0, 3, 14])
+def test_refine_mount_converges_from_a_rough_start(seed: int) -> None:
+    """The same mount from starts degrees and centimetres off: no start may stop in a false minimum.
+
+    With the plain epipolar residual (the angle off the plane of a feature and the predicted
+    translation, blind to the translation's length), two or three of the six starts of each of
+    these scenes stopped 1.2-2.7° off: the offset went where a few pairs' predicted
+    translations shrank to a millimetre or two (from 10-15 mm), which frees their planes to turn.
+    """
+    flow, ra, rb, shift = _static_scene_tracks(seed)
+    rng = np.random.default_rng(100 + seed)
+    starts = [(np.zeros(3), None)] + [(rng.normal(0.0, 0.025, 3), rng.uniform(-0.05, 0.05, 3)) for _ in range(5)]
+    found = []
+    for turn, offset in starts:
+        start = TRACK_MOUNT @ Rotation.from_rotvec(turn).as_matrix()
+        rot, p, rms = refine_mount(flow, ra, rb, shift, start, focal_px=205.0, offset_m=offset)
+        assert np.degrees(Rotation.from_matrix(TRACK_MOUNT.T @ rot).magnitude()) < 0.3
+        assert np.linalg.norm(p - TRACK_OFFSET_M) < 0.01
+        assert 0.2 < rms < 0.8  # pixels: the noise put in
+        found.append(Rotation.from_matrix(rot))
+    spread = [np.degrees((found[0].inv() * r).magnitude()) for r in found[1:]]
+    assert max(spread) < 0.1
 
 
 # --- alignment: synthetic ---------------------------------------------------------------------

@@ -18,9 +18,10 @@ are one signal on two clocks. :func:`align_camera_to_head`
 5. refines the mount, and the camera's offset from the head body, on the feature tracks
    themselves (:func:`gazelog.sync.camera_motion.refine_mount`): a rotation-only view of the
    flow confuses the camera's translation with rotation, which tilts the mount by a degree or
-   more; the epipolar constraint removes that bias without knowing the scene's depth. It
-   needs the head positions (``head_p_m``), which make the camera's translation known up to
-   the fitted offset; without them this step is skipped.
+   more; the epipolar constraint, with the parallax bounded by the nearest a static point
+   can be, removes that bias without knowing the scene's depth. It needs the head
+   positions (``head_p_m``), which make the camera's translation known up to the fitted
+   offset; without them this step is skipped.
 
 Head poses may have gaps (occlusions: missing samples or NaN rows); rates spanning a gap are
 not formed, and the correlations mask gaps instead of filling them.
@@ -78,6 +79,11 @@ RESIDUAL_SPEED = 0.3
 LONG_PAIR_FRAMES = 10
 KEEP_POINTS = 30
 MIN_REFINE_PAIRS = 30
+#: The refinement corrects the rate fit's bias, a few degrees: a mount it turns further than this,
+#: or a camera it puts further than this from the head body's origin, means the tracks did not
+#: determine them (a head that only turned about the camera, say), and the rate fit is kept.
+MAX_REFINE_TURN_DEG = 10.0
+MAX_CAMERA_OFFSET_M = 0.3
 #: Video frames are decoded at this reduction (1/2: 320x240 for Pupil Core).
 TRACK_REDUCE = 2
 
@@ -99,7 +105,8 @@ class CameraHeadAlignment:
     recording covers at the coarse lag), and
     ``1 / (1 + (residual_rms_ms / 2)^2)``.
     ``mount_offset_m`` is the camera's position in the head body, from the refinement on the
-    feature tracks (``None`` when it did not run: no head positions, or too few frame pairs).
+    feature tracks (``None`` when it did not run or was not believed: no head positions, too few
+    frame pairs, or an answer beyond a head's size or far from the rate fit).
     """
 
     pivot_ns: int
@@ -453,7 +460,7 @@ def _refine_on_tracks(
     rot: FloatArray,
     intrinsics: CameraIntrinsics,
 ) -> tuple[FloatArray, FloatArray] | None:
-    """The epipolar refinement of the mount on the long-pair feature tracks (``None`` when too few pairs)."""
+    """The mount refined on the long-pair feature tracks (``None``: too few pairs, or an implausible answer)."""
     flow = sig.flow
     if len(flow.t_start_ns) < MIN_REFINE_PAIRS:
         return None
@@ -480,6 +487,9 @@ def _refine_on_tracks(
     k = np.asarray(intrinsics.camera_matrix, dtype=np.float64).reshape(3, 3)
     focal = float(np.sqrt(k[0, 0] * k[1, 1])) / TRACK_REDUCE
     new_rot, p, _ = refine_mount(sub, ra, rb, shift, rot, focal_px=focal)
+    turn = math.degrees(float(Rotation.from_matrix(rot.T @ new_rot).magnitude()))
+    if not (np.isfinite(p).all() and np.linalg.norm(p) <= MAX_CAMERA_OFFSET_M and turn <= MAX_REFINE_TURN_DEG):
+        return None
     return new_rot, p
 
 

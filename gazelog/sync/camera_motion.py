@@ -13,7 +13,9 @@ The camera's translation between two frames (a few millimetres) is small against
 depth, and ignoring it changes the rates by a few per cent: no matter for timing, but enough
 to tilt a mount fitted to the rates by one to three degrees, because the translation comes
 with the rotation (the camera sits centimetres from the head's centre). :func:`refine_mount`
-removes that bias on feature tracks over longer frame pairs, with the epipolar constraint.
+removes that bias on feature tracks over longer frame pairs: a static point moves off the
+rotation's prediction only along the great circle through the epipole of the camera's
+translation, away from it, by a parallax that its (unknown, bounded) distance sets.
 """
 
 from __future__ import annotations
@@ -51,6 +53,9 @@ MIN_INLIER_SHARE = 0.25
 PARALLAX_PX = 4.0
 #: Frame pairs further apart than this are not used (a long drop of frames).
 MAX_PAIR_GAP_NS = 200_000_000
+#: The mount refinement: static scene points are at least this far from the camera (m), so their
+#: parallax over a frame pair is at most the camera's translation divided by this.
+MIN_SCENE_DEPTH_M = 0.2
 
 #: Lucas-Kanade: window (pixels of the reduced image), pyramid levels by reduction, iterations.
 LK_WINDOW = 9
@@ -406,15 +411,26 @@ def refine_mount(
     focal_px: float,
     offset_m: FloatArray | None = None,
     max_evaluations: int = 200,
+    min_depth_m: float = MIN_SCENE_DEPTH_M,
 ) -> tuple[FloatArray, FloatArray, float]:
     """The mount rotation (and the camera's offset in the head body) that best explains the feature tracks.
 
     For each frame pair, the head's rotation ``head_rot_a[k]^T head_rot_b[k]`` (3x3 per pair,
     from the tracker at the aligned frame times) and its displacement ``head_shift[k]``
     (head frame ``a`` coordinates) predict the camera's motion through the mount ``(R, p)``:
-    ``ΔR_C = R^T ΔR_H R`` and ``t = R^T (shift + (ΔR_H - I) p)``. A static point then lies on
-    its epipolar plane whatever its depth: ``(ΔR_C b) · (a x t) = 0``. The residuals (the
-    angle off the plane) are minimised with a Huber loss (moving objects are outliers; a plain
+    ``ΔR_C = R^T ΔR_H R`` and ``t = R^T (shift + (ΔR_H - I) p)``. A static point seen along
+    ``a`` at distance ``1 / ρ`` is then seen along ``c = ΔR_C b ∝ a - ρ t``: off the epipolar
+    plane of ``a`` and ``t`` only by noise, and within it moved away from the epipole by a
+    parallax between 0 and ``|t| / min_depth_m`` (in front of the camera, no nearer than
+    ``min_depth_m``). The residual is ``c x a - ρ (c x t)`` with the best ``ρ`` in that range
+    (two components, in the tangent plane of ``a``): the angle off the epipolar plane where
+    the parallax fits, and the rotation-only residual ``c x a`` as ``t`` vanishes. The plain
+    epipolar residual (the angle off the plane alone) is blind to the length of ``t`` and
+    undefined at ``t = 0``: a fit could move the offset to where some pairs' predicted
+    translations shrink to a millimetre, turn their planes freely to fit their noise, and
+    stop there degrees off (seen on a simulated session: 2.4°). Bounding the parallax removes
+    that way out, and the pairs in which the camera barely moves still constrain the rotation.
+    The residuals are minimised with a Huber loss (moving objects are outliers; a plain
     least-squares fit is pulled a degree off by them), starting from ``mount`` and ``offset_m``
     (default 0). So the camera's translation, which biases a rotation-only fit by a degree or
     more, is accounted for without knowing the scene's depth. Returns
@@ -424,15 +440,23 @@ def refine_mount(
 
     d_head = np.einsum("kji,kjl->kil", head_rot_a, head_rot_b)
     d_minus = d_head - np.eye(3)
-    pair, a, b = flow.pair, flow.a, flow.b
+    pair = flow.pair
+    # Components as rows (3, n): the arithmetic below runs on contiguous vectors.
+    a, b = np.ascontiguousarray(flow.a.T), np.ascontiguousarray(flow.b.T)
+    u1, u2 = (np.ascontiguousarray(u.T) for u in _tangent_basis(flow.a))
+    rho_max = 1.0 / min_depth_m
 
     def residuals(x: FloatArray) -> FloatArray:
         rm = mount @ _skew_exp(x[:3])
-        dc = np.matmul(np.matmul(rm.T, d_head), rm)
-        t = (head_shift + d_minus @ x[3:]) @ rm
-        c = np.matmul(dc[pair], b[:, :, None])[:, :, 0]
-        n = _cross(a, t[pair])
-        out: FloatArray = np.sum(c * n, axis=1) / (np.sqrt(np.sum(n * n, axis=1)) + 1e-12)
+        m = np.matmul(np.matmul(rm.T, d_head), rm).reshape(-1, 9).T[:, pair]  # ΔR_C of each point's pair
+        t = ((head_shift + d_minus @ x[3:]) @ rm).T[:, pair]
+        c = np.stack([m[0] * b[0] + m[1] * b[1] + m[2] * b[2], m[3] * b[0] + m[4] * b[1] + m[5] * b[2],
+                      m[6] * b[0] + m[7] * b[1] + m[8] * b[2]])  # fmt: skip
+        ca, ct = _cross3(c, a), _cross3(c, t)
+        # The inverse depth that fits best, within [0, rho_max].
+        rho = np.clip(_dot3(ca, ct) / (_dot3(ct, ct) + 1e-300), 0.0, rho_max)
+        e = ca - rho * ct
+        out: FloatArray = np.concatenate([_dot3(e, u1), _dot3(e, u2)])
         return out
 
     k = 2.0 / focal_px
@@ -449,10 +473,33 @@ def refine_mount(
         xtol=1e-5,
         max_nfev=max_evaluations,
     )
-    r = np.asarray(fit.fun)
-    inl = np.abs(r) <= 1.5 * k
-    rms = float(np.sqrt(np.mean(r[inl] ** 2)) * focal_px) if inl.any() else float("nan")
+    r = np.asarray(fit.fun).reshape(2, -1)
+    err = np.sqrt(np.sum(r * r, axis=0))
+    inl = err <= 1.5 * k
+    rms = float(np.sqrt(np.mean(err[inl] ** 2)) * focal_px) if inl.any() else float("nan")
     return mount @ _skew_exp(fit.x[:3]), np.asarray(fit.x[3:], dtype=np.float64), rms
+
+
+def _cross3(u: FloatArray, v: FloatArray) -> FloatArray:
+    """Cross products of vectors stored as the columns of (3, n) arrays."""
+    out: FloatArray = np.stack([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
+    return out
+
+
+def _dot3(u: FloatArray, v: FloatArray) -> FloatArray:
+    """Dot products of vectors stored as the columns of (3, n) arrays."""
+    out: FloatArray = u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+    return out
+
+
+def _tangent_basis(v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Two unit vectors perpendicular to each unit vector ``v`` (n, 3) and to each other."""
+    ref = np.zeros_like(v)
+    ref[np.abs(v[:, 0]) < 0.9, 0] = 1.0
+    ref[np.abs(v[:, 0]) >= 0.9, 1] = 1.0
+    u1 = _cross(v, ref)
+    u1 /= np.sqrt(np.sum(u1 * u1, axis=1, keepdims=True))
+    return u1, _cross(v, u1)
 
 
 def _skew_exp(v: FloatArray) -> FloatArray:
