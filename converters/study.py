@@ -172,8 +172,17 @@ def convert_study(
         if unknown:
             raise UsageError(f"no session {unknown[0]!r} in {path}; it has {', '.join(ids)}")
         ids = [s for s in ids if s in sessions]
-    jobs_list = [_Job(path.resolve(), Path(out).resolve(), sid, video, lenient, overwrite) for sid in ids]
-    return run_parallel(convert_one, jobs_list, jobs=jobs or default_jobs(), progress=progress, stage="convert")
+    root = Path(out).resolve()
+    jobs_list = [_Job(path.resolve(), root, sid, video, lenient, overwrite) for sid in ids]
+    # The workers then open an existing dataset rather than race to create it.
+    writer = DatasetWriter(root, study=dataset_study(study), participants=_participants(study))
+    created = writer.create_empty()
+    try:
+        outcomes = run_parallel(convert_one, jobs_list, jobs=jobs or default_jobs(), progress=progress, stage="convert")
+    finally:
+        if created and not any((root / "sessions").glob("*")):
+            writer.remove_if_empty()
+    return outcomes
 
 
 def summary(outcomes: list[SessionOutcome]) -> Mapping[str, int]:

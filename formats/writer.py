@@ -178,6 +178,35 @@ class DatasetWriter:
             options=dict(options or {}),
         )
 
+    def create_empty(self) -> bool:
+        """Write a new dataset's manifest now, with no sessions; ``False`` if the dataset exists.
+
+        For several processes about to add sessions to one new dataset: they then all open an
+        existing dataset, instead of racing to create it (SPEC §2.4).
+        """
+        if self._pending is None:
+            return False
+        self.root.mkdir(parents=True, exist_ok=True)
+        with dataset_lock(self.root):
+            if (self.root / MANIFEST_NAME).exists():
+                return False
+            save_manifest(self.root, self._pending)
+        self._pending = None
+        return True
+
+    def remove_if_empty(self) -> bool:
+        """Undo :meth:`create_empty` when no session was committed (nothing else may be in the folder)."""
+        with contextlib.suppress(GazelogError, OSError):
+            if load_manifest(self.root).sessions or _foreign_entries(self.root) != [MANIFEST_NAME]:
+                return False
+            (self.root / MANIFEST_NAME).unlink()
+            (self.root / LOCK).unlink(missing_ok=True)
+            with contextlib.suppress(OSError):
+                (self.root / STAGING).rmdir()
+            self.root.rmdir()
+            return True
+        return False
+
     def manifest(self) -> Manifest:
         """The dataset's current manifest (the pending one while the dataset has no commit yet)."""
         if self._pending is not None and not (self.root / MANIFEST_NAME).exists():

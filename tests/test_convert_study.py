@@ -275,3 +275,20 @@ def test_a_truncated_world_video_fails_naming_the_file(sim_handover: Path, tmp_p
     assert "world.mp4" in failed.error
     assert "frame" in failed.error
     assert not out.exists()
+
+
+def test_sessions_convert_in_parallel_into_one_new_dataset(sim_handover: Path, tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from gazelog.studyfile import read_study_file, write_study_file
+
+    raw = _linked_copy(sim_handover, tmp_path / "raw")
+    study = read_study_file(raw / "study.toml")
+    twice = replace(study, sessions=(study.sessions[0], replace(study.sessions[0], id="pair1_again")))
+    (raw / "study.toml").unlink()
+    write_study_file(raw / "study.toml", twice)
+    out = tmp_path / "ds"
+    outcomes = convert_study(raw / "study.toml", out, jobs=2, video="none")
+    assert [(o.session_id, o.status) for o in outcomes] == [(SESSION, "converted"), ("pair1_again", "converted")]
+    assert validate_dataset(out).ok
+    assert [s.id for s in gazelog.open_dataset(out).sessions] == ["pair1_again", SESSION]
