@@ -17,9 +17,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta, tzinfo
 from pathlib import Path
-from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
-from gazelog.errors import SourceFormatError, UnsupportedFormatError, UsageError
+from gazelog.errors import SourceFormatError, UnsupportedFormatError
+from gazelog.timebase import time_zone as zone_of
 
 __all__ = [
     "ROTATION_ORDERS",
@@ -414,13 +414,6 @@ def parse_capture_start(path: Path, text: str) -> tuple[datetime, bool]:
 
 def local_to_unix_ns(local: datetime, time_zone: str | None) -> int:
     """Unix ns of a naive local time in ``time_zone`` (an IANA name; ``None`` = UTC), exactly to the µs."""
-    tz: tzinfo = UTC
-    if time_zone is not None:
-        try:
-            tz = ZoneInfo(time_zone)
-        except (ZoneInfoNotFoundError, ValueError):
-            raise UsageError(
-                f"unknown time zone {time_zone!r}; expected an IANA name such as 'Europe/Lisbon'"
-            ) from None
+    tz: tzinfo = UTC if time_zone is None else zone_of(time_zone)
     delta = local.replace(tzinfo=tz).astimezone(UTC) - datetime(1970, 1, 1, tzinfo=UTC)
     return (delta // timedelta(microseconds=1)) * 1000

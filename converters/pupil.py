@@ -28,7 +28,6 @@ from gazelog.converters.pupil_info import (
     recording_anchor,
 )
 from gazelog.converters.pupil_pldata import (
-    NS_PER_S,
     Pldata,
     WorldFrames,
     annotation_row,
@@ -50,6 +49,7 @@ from gazelog.converters.source import (
     DeviceVideo,
     Problems,
     SourceRecording,
+    nominal_rate_hz,
 )
 from gazelog.errors import SourceFormatError
 from gazelog.formats.kinds import KINDS, StreamKind
@@ -207,6 +207,8 @@ def video_size(path: Path) -> tuple[int, int] | None:
         return None
     cap = cv2.VideoCapture(str(path))
     try:
+        if not cap.isOpened():
+            return None
         w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
     finally:
         cap.release()
@@ -258,14 +260,6 @@ def _order(seg: IntArray, t: IntArray) -> IntArray:
     return out
 
 
-def _nominal_rate(t: IntArray, seg: IntArray) -> float | None:
-    if len(t) < 2:
-        return None
-    dt = np.diff(t)[np.diff(seg) == 0]
-    dt = dt[dt > 0]
-    return float(round(NS_PER_S / float(np.median(dt)))) if len(dt) else None
-
-
 def _drop_duplicates(
     rd: _Reading, pl: Pldata[Any], idx: IntArray, *, seg: IntArray, t: IntArray, what: str
 ) -> IntArray:
@@ -307,7 +301,7 @@ def _gaze_stream(rd: _Reading, pl: Pldata[Any]) -> DeviceStream:
         device=DEVICE,
         frame_id=f"{rd.participant}/world_camera_optical",
         participant=rd.participant,
-        rate_hz=_nominal_rate(t[idx], seg[idx]),
+        rate_hz=nominal_rate_hz(t[idx], seg[idx]),
         metadata={"source_file": pl.path.name, "topics": sorted(set(pl.topics))},
         segment=_segment_column(seg[idx], rd.authority),
     )
@@ -368,7 +362,7 @@ def _pupil_streams(rd: _Reading, pl: Pldata[Any]) -> list[DeviceStream]:
                 device=DEVICE,
                 frame_id=f"{rd.participant}/eye{e}_camera",
                 participant=rd.participant,
-                rate_hz=_nominal_rate(t_frame, seg_frame),
+                rate_hz=nominal_rate_hz(t_frame, seg_frame),
                 metadata={
                     "source_file": pl.path.name,
                     "datums_2d": int((i2 >= 0).sum()),
@@ -432,7 +426,7 @@ def _device_video(rd: _Reading, world: WorldFrames, meta: dict[str, str]) -> tup
         device=DEVICE,
         frame_id=f"{rd.participant}/world_camera_optical",
         participant=rd.participant,
-        rate_hz=_nominal_rate(world.t_ns, world.segment),
+        rate_hz=nominal_rate_hz(world.t_ns, world.segment),
         intrinsics=intr,
         gaze_stream=f"{rd.participant}/gaze",
         segment=world.segment if n_seg_video > 1 else None,

@@ -13,12 +13,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from gazelog.converters.pupil import video_size
 from gazelog.converters.pupil_csv import (
     Col,
     CsvTable,
@@ -37,6 +37,7 @@ from gazelog.converters.source import (
     DeviceVideo,
     Problems,
     SourceRecording,
+    nominal_rate_hz,
 )
 from gazelog.errors import MissingFileError, SourceFormatError
 from gazelog.formats.kinds import StreamKind, kind_spec
@@ -49,7 +50,6 @@ BoolArray = npt.NDArray[np.bool_]
 DEVICE = "Pupil Labs Core"
 VIDEO_DEVICE = "Pupil Labs Core world camera"
 CLOCK_DESCRIPTION = "Pupil Capture time (monotonic, arbitrary epoch)"
-_NS_PER_S = 1_000_000_000
 
 GAZE_GENERATIONS = (
     Generation("Player >= 1.11", "gaze_timestamp", {"gaze_timestamp": "timestamp"}),
@@ -103,14 +103,6 @@ ANNOTATION_COLS = (
 
 
 # -- helpers -------------------------------------------------------------------------------------
-def nominal_rate_hz(t_ns: IntArray) -> float | None:
-    """The rate of the median period, rounded to whole Hz (``None`` for fewer than two times)."""
-    u = np.unique(t_ns)
-    if len(u) < 2:
-        return None
-    return float(max(1, round(_NS_PER_S / float(np.median(np.diff(u))))))
-
-
 def _drop_duplicates(table: CsvTable, keys: Sequence[IntArray], column: str, what: str, problems: Problems) -> CsvTable:
     """Report (and drop) every row whose keys repeat an earlier row's."""
     if len(table) < 2:
@@ -325,19 +317,6 @@ def annotation_stream(path: Path, participant: str, problems: Problems) -> Devic
     return _stream(StreamKind.EVENT, participant, "annotations", t, cols, path=path, metadata=meta)
 
 
-def _video_size(path: Path) -> tuple[int, int] | None:
-    if not path.is_file():
-        return None
-    cap = cv2.VideoCapture(str(path))
-    try:
-        if not cap.isOpened():
-            return None
-        w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
-    finally:
-        cap.release()
-    return (w, h) if w > 0 and h > 0 else None
-
-
 def _world_video(
     folder: Path,
     recording: Path | None,
@@ -353,7 +332,7 @@ def _world_video(
     if path != own:
         # The export's timestamps cover its (maybe trimmed) range; the recording's video starts at frame 0.
         index = index + first_frame
-    size = _video_size(path)
+    size = video_size(path)
     if size is None and not path.is_file():
         warnings.append(f"no world video at {path} (its frame times are kept)")
     elif size is None:

@@ -22,12 +22,12 @@ import numpy.typing as npt
 
 from gazelog.converters.source import Problems
 from gazelog.errors import SourceFormatError
+from gazelog.timebase import NS_PER_S, seconds_to_ns
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 R = TypeVar("R")
 
-NS_PER_S = 1_000_000_000
 #: Pupil's ``Serialized_Dict.MSGPACK_EXT_CODE``.
 EXT_SERIALIZED_DICT = 13
 #: A backwards jump larger than this (in arrival order) is a clock reset, not interleaving.
@@ -44,17 +44,8 @@ _EYES_OF_DIGITS = {"0": 1, "1": 2, "01": 3, "10": 3}
 _NAN3 = (NAN, NAN, NAN)
 
 
-def timestamps_to_ns(seconds: npt.ArrayLike) -> IntArray:
-    """Float seconds (finite) to int64 ns, rounding the exact binary value to the nearest ns.
-
-    The integer and fractional seconds are scaled separately: ``s * 1e9`` in one step loses
-    up to a few hundred ns on large (Unix-scale) values.
-    """
-    s = np.asarray(seconds, dtype=np.float64)
-    whole = np.floor(s)
-    frac = s - whole  # exact (Sterbenz) for every |s| >= 1, and well below 1 ns otherwise
-    out: IntArray = whole.astype(np.int64) * NS_PER_S + np.rint(frac * NS_PER_S).astype(np.int64)
-    return out
+#: Pupil's float-second timestamps to ns (kept under this name for the Pupil readers and tests).
+timestamps_to_ns = seconds_to_ns
 
 
 def _ext_hook(code: int, data: bytes) -> Any:

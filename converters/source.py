@@ -27,6 +27,22 @@ IntArray = npt.NDArray[np.int64]
 MAX_LISTED_PROBLEMS = 20
 
 
+def nominal_rate_hz(t_ns: npt.ArrayLike, segment: npt.ArrayLike | None = None) -> float | None:
+    """The rate of the median sampling period, rounded to whole Hz (``None`` without two distinct times).
+
+    Periods are taken between distinct sorted times within a clock segment, so interleaved,
+    repeated or reset timestamps do not count; gaps (drops, occlusions) barely move a median.
+    """
+    t = np.asarray(t_ns, dtype=np.int64)
+    seg = np.zeros(len(t), dtype=np.int64) if segment is None else np.asarray(segment, dtype=np.int64)
+    order = np.lexsort((t, seg))
+    dt = np.diff(t[order])[np.diff(seg[order]) == 0]
+    dt = dt[dt > 0]
+    if not len(dt):
+        return None
+    return float(max(1, round(1_000_000_000 / float(np.median(dt)))))
+
+
 @dataclass(frozen=True)
 class DeviceStream:
     """One stream in its device's time.

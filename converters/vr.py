@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+from zoneinfo import ZoneInfo
 
 from gazelog.converters.source import Problems, SourceRecording
 from gazelog.converters.vr_pico import PICO, read_pico
@@ -44,6 +44,7 @@ from gazelog.converters.vr_vive import (
     unwrap_int32_ms,
 )
 from gazelog.errors import MissingFileError, SourceFormatError, UnsupportedFormatError, UsageError
+from gazelog.timebase import time_zone as zone_of
 
 SUPPORTED = (
     "HTC Vive Pro Eye SRanipal logs (';'-separated, 'time(100ns)' ... 'helmet_rot_z', optionally with "
@@ -93,13 +94,8 @@ def _read_table(path: Path) -> Table:
 # --- entry point -------------------------------------------------------------------------
 
 
-def _zone(time_zone: str | None) -> ZoneInfo | None:
-    if time_zone is None:
-        return None
-    try:
-        return ZoneInfo(time_zone)
-    except (ZoneInfoNotFoundError, ValueError):
-        raise UsageError(f"unknown time zone {time_zone!r}; expected an IANA name such as 'Europe/Paris'") from None
+def _zone(name: str | None) -> ZoneInfo | None:
+    return None if name is None else zone_of(name)
 
 
 def read_vr_log(

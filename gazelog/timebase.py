@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 from typing import NamedTuple
+from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 import numpy as np
 import numpy.typing as npt
@@ -40,15 +41,19 @@ class TimeWindow(NamedTuple):
 
 
 def seconds_to_ns(seconds: npt.ArrayLike) -> IntArray:
-    """Float seconds to int64 nanoseconds, rounded to the nearest nanosecond.
+    """Float seconds to int64 nanoseconds: the float's exact binary value rounded to the nearest ns.
 
-    A float64 second count near the Unix epoch today has about 0.2 µs resolution, so
-    rounding (not truncation) keeps round trips stable.
+    The whole and the fractional seconds are scaled apart: ``s * 1e9`` in one step loses up
+    to a few hundred ns on Unix-scale values (a float64 second count today has about 0.2 µs
+    resolution, and the product rounds again).
     """
     arr = np.asarray(seconds, dtype=np.float64)
     if not np.all(np.isfinite(arr)):
         raise InvalidDataError("time in seconds", found="NaN or infinite values", expected="finite")
-    return np.rint(arr * NS_PER_S).astype(np.int64)
+    whole = np.floor(arr)
+    frac = arr - whole  # exact (Sterbenz) for every |s| >= 1, and well below 1 ns otherwise
+    out: IntArray = whole.astype(np.int64) * NS_PER_S + np.rint(frac * NS_PER_S).astype(np.int64)
+    return out
 
 
 def ns_to_seconds(t_ns: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -108,3 +113,13 @@ def ns_to_iso(t_ns: int) -> str:
     sec, ns = divmod(int(t_ns), NS_PER_S)
     stamp = datetime.fromtimestamp(sec, tz=UTC).strftime("%Y-%m-%dT%H:%M:%S")
     return f"{stamp}.{ns:09d}Z"
+
+
+def time_zone(name: str) -> ZoneInfo:
+    """The IANA time zone ``name`` (of a device's local times); a clear error for an unknown one."""
+    try:
+        return ZoneInfo(name)
+    except (ZoneInfoNotFoundError, ValueError):
+        from gazelog.errors import UsageError
+
+        raise UsageError(f"unknown time zone {name!r}; expected an IANA name such as 'Europe/Lisbon'") from None
