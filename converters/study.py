@@ -9,7 +9,7 @@ or an interruption converts only what is missing.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -18,14 +18,8 @@ from gazelog.converters.session import SessionInput, write_session
 from gazelog.converters.source import SourceRecording
 from gazelog.errors import GazelogError, UsageError
 from gazelog.formats.writer import DatasetWriter
-from gazelog.simulate.runner import default_jobs, run_parallel
+from gazelog.parallel import Progress, default_jobs, no_progress, run_parallel
 from gazelog.studyfile import BODY_PART_ROLES, Session, Source, SourceKind, StudyFile, read_study_file
-
-Progress = Callable[[str, int, int], None]
-
-
-def _no_progress(stage: str, done: int, total: int) -> None:
-    return None
 
 
 def rename_clock(rec: SourceRecording, old: str, new: str) -> SourceRecording:
@@ -161,7 +155,7 @@ def convert_study(
     lenient: bool = False,
     overwrite: bool = False,
     sessions: list[str] | None = None,
-    progress: Progress = _no_progress,
+    progress: Progress = no_progress,
 ) -> list[SessionOutcome]:
     """Convert every session (or those named) of the study file at ``study_path`` into ``out``."""
     path = Path(study_path)

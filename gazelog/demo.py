@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,12 +20,11 @@ from gazelog.converters.study import SessionOutcome, convert_study
 from gazelog.errors import ConversionError, UsageError
 from gazelog.formats.validate import ValidationReport, validate_dataset
 from gazelog.formats.writer import DatasetWriter
+from gazelog.parallel import Progress, no_progress
 from gazelog.simulate.handover import HandoverResult, simulate_handover
 from gazelog.simulate.haptic import HapticResult, simulate_haptic
 from gazelog.synthetic import START_NS, write_synthetic_session
 from gazelog.timebase import NS_PER_S
-
-Progress = Callable[[str, int, int], None]
 
 DEMO_STUDY = {
     "id": "handover-demo",
@@ -51,10 +49,6 @@ class DemoResult:
     sync_figure: Path | None = None
 
 
-def _quiet(stage: str, done: int, total: int) -> None:
-    return None
-
-
 def run_demo(
     out: str | Path,
     *,
@@ -62,7 +56,7 @@ def run_demo(
     duration_s: float = 30.0,
     seed: int = 0,
     overwrite: bool = False,
-    progress: Progress = _quiet,
+    progress: Progress = no_progress,
     simulate: bool = True,
     scale: str = "small",
 ) -> DemoResult:
