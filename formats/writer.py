@@ -16,7 +16,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -56,6 +56,9 @@ from gazelog.formats.manifest import (
 )
 from gazelog.formats.mcap_io import Attachment, CameraIntrinsics, PassThroughChannel, StaticTransform
 from gazelog.formats.session_files import SessionContent, VideoInput, session_units, write_session_files
+
+if TYPE_CHECKING:
+    from gazelog.formats.session_update import SessionUpdate
 
 __all__ = ["LOCK", "REFERENCE_CLOCK", "STAGING", "DatasetWriter", "SessionWriter"]
 
@@ -177,6 +180,16 @@ class DatasetWriter:
             converter_version=converter_version or _version(),
             options=dict(options or {}),
         )
+
+    def update_session(self, session_id: str) -> SessionUpdate:
+        """Add, replace or remove streams of a session already in the dataset, keeping the rest
+        (SPEC §2.4, "Updating a session"). Use as a context manager, like :meth:`session`."""
+        if self._closed:
+            raise UsageError("the dataset writer is closed", path=self.root)
+        # Imported here: session_update builds on this module.
+        from gazelog.formats.session_update import SessionUpdate
+
+        return SessionUpdate(self, session_id)
 
     def create_empty(self) -> bool:
         """Write a new dataset's manifest now, with no sessions; ``False`` if the dataset exists.
