@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import enum
+import re
+
+from gazelog.errors import InvalidDataError
 
 
 class GazeCue(enum.Enum):
@@ -42,3 +45,30 @@ _DISPLAY = {
 }
 
 CUE_VALUES = frozenset(c.value for c in GazeCue)
+
+#: Apostrophes people type in ``Other's Hand``: plain, curly (right and left), modifier letter, backtick.
+_APOSTROPHES = str.maketrans("", "", "'\u2019\u2018\u02bc`")
+_SEPARATORS = re.compile(r"[\s_-]+")
+
+
+def _cue_key(text: str) -> str:
+    """The spelling-insensitive form of a cue name: casefolded, no apostrophes, one ``_`` between words."""
+    return _SEPARATORS.sub("_", text.strip().translate(_APOSTROPHES).casefold())
+
+
+_BY_KEY: dict[str, GazeCue] = {
+    _cue_key(spelling): cue for cue in GazeCue for spelling in (cue.value, cue.display_name, str(cue.hotkey))
+}
+
+
+def parse_cue(text: str) -> GazeCue | None:
+    """The cue a label text names, or ``None`` when the text names no cue (a trial marker such as ``handover``).
+
+    Accepted, case-insensitively and ignoring surrounding spaces: the stored value
+    (``other_hand``), the display name (``Other's Hand``, with a plain or curly apostrophe or
+    none: ``Others Hand``) and the hotkey digit (``"4"``); ``-``, ``_`` and spaces (runs of
+    them, too) are the same separator.
+    """
+    if not isinstance(text, str):
+        raise InvalidDataError("cue text", found=f"{type(text).__name__} {text!r}", expected="a str")
+    return _BY_KEY.get(_cue_key(text))
