@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from gazelog.annotate.scene_file import SCENE_ATTACHMENT, SCENE_MEDIA_TYPE, SceneModel
 from gazelog.clock import ClockModel
 from gazelog.converters.source import ClockInfo, DeviceStream, DeviceVideo, SourceRecording
 from gazelog.converters.trials import trial_stream
@@ -49,6 +50,8 @@ class SessionInput:
     #: The world camera's position in the head rigid body per participant (metres), as measured.
     camera_offsets_m: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    #: The study's scene model (``gazelog.annotate.scene_file``), stored with the session for the labeller.
+    scene: SceneModel | None = None
 
 
 def _sync_times(model: ClockModel, t_dev: IntArray, segment: npt.NDArray[np.int64] | None) -> IntArray:
@@ -283,6 +286,8 @@ def write_session(
     for path, role, digest in hashed:
         sw.add_source(path, role=role, sha256=digest)
     sw.add_attachment(SYNC_REPORT_ATTACHMENT, json.dumps(sync_report_json(solution)).encode(), SYNC_REPORT_MEDIA_TYPE)
+    if session.scene is not None:
+        sw.add_attachment(SCENE_ATTACHMENT, session.scene.to_json(), SCENE_MEDIA_TYPE)
     return sw.commit(), solution
 
 

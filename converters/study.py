@@ -14,12 +14,21 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from gazelog.annotate.scene_file import SceneModel, read_scene_file
 from gazelog.converters.session import SessionInput, write_session
 from gazelog.converters.source import SourceRecording
 from gazelog.errors import GazelogError, UsageError
 from gazelog.formats.writer import DatasetWriter
 from gazelog.parallel import Progress, default_jobs, no_progress, run_parallel
-from gazelog.studyfile import BODY_PART_ROLES, Session, Source, SourceKind, StudyFile, read_study_file
+from gazelog.studyfile import (
+    BODY_PART_ROLES,
+    Session,
+    Source,
+    SourceKind,
+    StudyFile,
+    read_study_file,
+    resolve_study_path,
+)
 
 
 def rename_clock(rec: SourceRecording, old: str, new: str) -> SourceRecording:
@@ -78,7 +87,17 @@ def session_input(study: StudyFile, session: Session, root: Path, *, lenient: bo
         for s in session.sources
         if s.participant is not None and s.camera_offset_m is not None
     }
-    return SessionInput(session.id, session.participants, recs, session.trials, offsets, dict(session.metadata))
+    scene = study_scene(study, root)
+    return SessionInput(session.id, session.participants, recs, session.trials, offsets, dict(session.metadata), scene)
+
+
+def study_scene(study: StudyFile, root: Path) -> SceneModel | None:
+    """The study's scene model, when its ``scene`` is a scene file (``.toml``; the haptic study's
+    target list is JSON and not a labelling scene)."""
+    rel = study.study.scene
+    if rel is None or not rel.endswith(".toml"):
+        return None
+    return read_scene_file(resolve_study_path(root, rel))
 
 
 def dataset_study(study: StudyFile) -> dict[str, Any]:

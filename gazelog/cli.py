@@ -59,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
     from gazelog.cli_convert import add_parsers
 
     add_parsers(sub, _jobs)
+    from gazelog.cli_label import add_parsers as add_label_parsers
+
+    add_label_parsers(sub)
 
     d = sub.add_parser("demo", help="the main job: simulate, write, validate and summarise a study")
     d.add_argument("--out", type=Path, default=Path("gazelog-demo"), help="output folder (default: ./gazelog-demo)")
@@ -114,6 +117,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from gazelog.cli_convert import run_sync
 
             return run_sync(args, out)
+        if args.command == "label":
+            from gazelog.cli_label import run_label
+
+            return run_label(args, out, _Bar(err))
     except GazelogError as exc:
         # soft_wrap: one line per error, never a file path broken at the console width.
         err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
@@ -294,6 +301,10 @@ def _simulate(args: argparse.Namespace, out: Console, err: Console) -> int:
     return 0
 
 
+#: The cues paper 000 analyses (Fig. 2), whose recall the demo prints.
+_KEY_CUES = ("cup", "face", "other_hand")
+
+
 def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
     from gazelog.demo import run_demo
 
@@ -323,6 +334,19 @@ def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
         _print_report(result.haptic_validation, out)
     ns = argparse.Namespace(dataset=result.dataset, session=None, json=False)
     _info(ns, out)
+    if result.labels is not None:
+        for name, comp in result.labels.comparisons.items():
+            pc = comp.pooled
+            recall = ", ".join(
+                f"{c.cue.display_name} {c.recall:.2f}" for c in pc.per_cue if c.support_b and c.cue.value in _KEY_CUES
+            )
+            out.print(
+                f"automatic labels vs truth ({name} frames): kappa {pc.kappa:.3f} over {pc.n} frames; recall {recall} "
+                f"(tables and figure in {result.labels.files[0].parent})",
+                markup=False,
+                highlight=False,
+                soft_wrap=True,
+            )
     if result.sync_evaluation is not None:
         sm = result.sync_evaluation["summary"]
         out.print(

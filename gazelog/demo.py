@@ -1,11 +1,13 @@
-"""``gazelog demo``: the main job, from simulated recordings to checked, synchronised datasets.
+"""``gazelog demo``: the main job, from simulated recordings to checked, synchronised, labelled datasets.
 
 Stages (later capabilities add theirs): simulate both studies in the devices' own file formats
 (``raw/handover``, ``raw/haptic``, with their ground truth); convert each study into a dataset
-(``dataset`` for the handover study, ``haptic-dataset``), synchronising the clocks; validate
-them; evaluate the synchronisation against the truth and write its report and figure
-(``sync/``). With ``simulate=False`` it writes the synthetic two-person sessions of
-:mod:`gazelog.synthetic` into ``dataset`` instead (a quick check of the format layer).
+(``dataset`` for the handover study, ``haptic-dataset``), synchronising the clocks; label every
+world-video frame of the handover dataset with its gaze cue automatically, import the
+simulator's true cues as a second label source and score one against the other
+(``labels/``); validate the datasets; evaluate the synchronisation against the truth and write
+its report and figure (``sync/``). With ``simulate=False`` it writes the synthetic two-person
+sessions of :mod:`gazelog.synthetic` into ``dataset`` instead (a quick check of the format layer).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gazelog.annotate.compare import Comparison
 from gazelog.converters.study import SessionOutcome, convert_study
 from gazelog.errors import ConversionError, UsageError
 from gazelog.formats.validate import ValidationReport, validate_dataset
@@ -47,6 +50,14 @@ class DemoResult:
     #: ``gazelog sync evaluate`` of the handover dataset against the simulator's truth.
     sync_evaluation: dict[str, Any] | None = None
     sync_figure: Path | None = None
+    #: ``label agreement`` of the automatic labels against the truth: ``all`` frames and ``handover`` frames.
+    labels: LabelStage | None = None
+
+
+@dataclass(frozen=True)
+class LabelStage:
+    comparisons: dict[str, Comparison]
+    files: tuple[Path, ...]
 
 
 def run_demo(
@@ -76,6 +87,7 @@ def run_demo(
     dataset, haptic_dataset = out / "dataset", out / "haptic-dataset"
     _convert(handover.out / "study.toml", dataset, progress)
     _convert(haptic.out / "study.toml", haptic_dataset, progress)
+    labels = _label_stage(dataset, handover.out / "truth", out / "labels", progress)
     validation = _validate(dataset, progress)
     haptic_validation = _validate(haptic_dataset, progress)
     evaluation, figure = _sync_stage(dataset, handover.out / "truth", out / "sync", progress)
@@ -89,6 +101,7 @@ def run_demo(
         haptic_validation=haptic_validation,
         sync_evaluation=evaluation,
         sync_figure=figure,
+        labels=labels,
     )
 
 
@@ -123,6 +136,29 @@ def _sync_stage(dataset: Path, truth: Path, folder: Path, progress: Progress) ->
     figure = plot_sync_report(report, folder / "sync_windows.png")
     progress("sync report", 1, 1)
     return evaluation, figure
+
+
+def _label_stage(dataset: Path, truth: Path, folder: Path, progress: Progress) -> LabelStage:
+    """Label automatically, import the simulator's truth as a label source, and score one against the other."""
+    from gazelog.annotate.auto import auto_label_dataset
+    from gazelog.annotate.compare import compare_sources
+    from gazelog.annotate.importing import import_labels
+    from gazelog.annotate.report import write_label_report
+    from gazelog.annotate.store import AUTO_SOURCE, TRUTH_SOURCE
+    from gazelog.formats.reader import DatasetReader
+
+    auto_label_dataset(dataset, progress=progress)
+    progress("label agreement", 0, 1)
+    import_labels(dataset, truth, source=TRUTH_SOURCE)
+    with DatasetReader(dataset) as ds:
+        comparisons = {
+            "all": compare_sources(ds, AUTO_SOURCE, TRUTH_SOURCE),
+            # The true handover segments (cup fixation to release), not the late hotkey marks.
+            "handover": compare_sources(ds, AUTO_SOURCE, TRUTH_SOURCE, truth_root=truth, actions=("handover",)),
+        }
+    files = write_label_report(comparisons, folder)
+    progress("label agreement", 1, 1)
+    return LabelStage(comparisons, tuple(files))
 
 
 def _write_synthetic(dataset: Path, *, sessions: int, duration_s: float, seed: int, progress: Progress) -> None:

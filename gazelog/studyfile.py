@@ -763,6 +763,10 @@ class _Reader:
 # --- files -----------------------------------------------------------------------------------------
 
 
+#: The key-path checks, for the other TOML files of a study (the scene file).
+KeyPathReader = _Reader
+
+
 def read_study_file(path: Path, *, check_files: bool = True) -> StudyFile:
     """Read and validate a study file; with ``check_files`` every path it names must exist.
 

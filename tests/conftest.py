@@ -434,3 +434,13 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> DemoRun:
     with contextlib.redirect_stdout(buf):
         code = main(["demo", "--out", str(out)])
     return DemoRun(out, code, buf.getvalue())
+
+
+@pytest.fixture(scope="session")
+def sim_handover_dataset(sim_handover: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``sim_handover`` converted without images (the labels need frame times, not pixels); read-only."""
+    from gazelog.cli import main
+
+    out = tmp_path_factory.mktemp("sim-ds") / "dataset"
+    assert main(["convert", "study", str(sim_handover / "study.toml"), "--out", str(out), "--video", "none"]) == 0
+    return out

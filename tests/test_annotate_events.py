@@ -669,3 +669,20 @@ def test_events_lie_within_the_input_and_never_overlap(
         assert g.t[ev.stop_index - 1] - g.t[ev.start_index] >= 100 * MS
         assert (g.c[ev.start_index : ev.stop_index] >= 0.6).all()
         assert np.isfinite(g.d[ev.start_index : ev.stop_index]).all()
+
+
+def test_a_gap_in_the_samples_does_not_stretch_a_blink() -> None:
+    """A blink whose recovery falls in a 330 ms gap of the samples (the head was not tracked, so
+    no gaze ray): Pupil's state machine waits for the next offset and makes one blink of 15 s."""
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 30, 1 / 60)
+    c = rng.uniform(0.85, 0.99, len(t))
+    first = (t >= 5.0) & (t < 5.15)
+    c[first] = rng.uniform(0.05, 0.3, int(first.sum()))
+    c[(t >= 20.0) & (t < 20.2)] = 0.1
+    keep = ~((t >= 5.15) & (t < 5.48))
+    t_ns = 10**18 + np.rint(t[keep] * 1e9).astype(np.int64)
+    blinks = detect_blinks(t_ns, c[keep])
+    starts = [(b.start_ns - 10**18) / 1e9 for b in blinks]
+    assert starts == pytest.approx([5.0, 20.0], abs=0.02)
+    assert [b.stop_index - b.start_index for b in blinks] == [int(first.sum()), 12]

@@ -37,6 +37,7 @@ from itself to the next sample, and the events of one detector never overlap.
 from __future__ import annotations
 
 import enum
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -634,12 +635,29 @@ def detect_blinks(
     below ``-offset_threshold`` where it recovers. Pupil's state machine: an onset starts a
     blink, the first offset after it starts its end, and the blink is complete at the last
     sample of that offset run; further onsets before the offset are ignored. The blink's
-    samples are then those of that stretch from the first to the last sample whose confidence
-    is below the midpoint of the stretch's highest and lowest confidence. Its confidence is
+    samples are then the first run of samples in that stretch whose confidence is below the
+    midpoint of the stretch's highest and lowest confidence (Pupil takes everything from the
+    first to the last such sample, which turns a missed offset into a blink of many seconds). Its confidence is
     Pupil's: the mean absolute response over the stretch, at most 1.
     """
     t = check_times(t_ns, "t_ns")
     c = _confidence(confidence, len(t))
+    if len(t) < 2:
+        return []
+    # A gap in the samples (no data, not low confidence) longer than half the filter leaves the
+    # filter blind to a recovery inside it: detect on each stretch between such gaps on its own.
+    cuts = np.flatnonzero(np.diff(t) > params.filter_length_ns // 2) + 1
+    bounds = [0, *cuts.tolist(), len(t)]
+    out: list[GazeEvent] = []
+    for a, b in itertools.pairwise(bounds):
+        for ev in _blinks_in(t[a:b], c[a:b], params):
+            s, e = ev.start_index + a, ev.stop_index + a
+            out.append(ev._replace(start_index=s, stop_index=e, start_ns=int(t[s]), stop_ns=_stop_ns(t, e)))
+    return out
+
+
+def _blinks_in(t: IntArray, c: FloatArray, params: BlinkParams) -> list[GazeEvent]:
+    """:func:`detect_blinks` on a stretch of samples without gaps."""
     n = len(t)
     if n < 2:
         return []
@@ -657,15 +675,23 @@ def detect_blinks(
         elif state == "ending":  # the run after an offset run: the blink ended at its last sample
             candidates.append((start, rs - 1))
             state, start = ("started", rs) if val > 0 else ("none", 0)
-    if state == "ending":
+    if state != "none":
+        # The stretch ends with the eye closing (or reopening): the low samples so far are a blink.
         candidates.append((start, n - 1))
     out = []
     for a, b in candidates:
         seg = c[a : b + 1]
         mid = 0.5 * (float(seg.max()) + float(seg.min()))
-        below = np.flatnonzero(seg < mid)
-        s, e = (a + int(below[0]), a + int(below[-1]) + 1) if len(below) else (a, b + 1)
-        conf = min(float(np.abs(resp[a:b]).mean()), 1.0)
+        below = seg < mid
+        if below.any():
+            # The eye closes once: the first run of low confidence. An offset the filter missed (a
+            # gap in the samples) must not stretch a blink over every later drop up to the next one.
+            first = int(np.argmax(below))
+            run = int(np.argmin(below[first:])) if not below[first:].all() else len(seg) - first
+            s, e = a + first, a + first + run
+        else:
+            s, e = a, b + 1
+        conf = min(float(np.abs(resp[a : max(b, a + 1)]).mean()), 1.0)
         out.append(GazeEvent(GazeEventKind.BLINK, s, e, int(t[s]), _stop_ns(t, e), _NAN3, math.nan, math.nan, conf))
     return out
 

@@ -13,10 +13,12 @@ import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
 from gazelog import __version__
+from gazelog.annotate.scene_file import write_scene_file
 from gazelog.simulate import scene as S
 from gazelog.simulate.camera import WorldCamera
 from gazelog.simulate.gaze_model import CUES
 from gazelog.simulate.handover_pupil import PupilSim, cue_names, scene_states
+from gazelog.simulate.handover_scene_file import SCENE_FILE_NAME, handover_scene
 from gazelog.simulate.handover_session import TIME_ZONE, SessionSim, interp_quats, interp_rows
 from gazelog.simulate.handover_study_file import study_file_for
 from gazelog.simulate.motive_csv import MotiveRigidBody, write_motive_csv
@@ -355,4 +357,5 @@ def write_study_toml(
     player_export: bool,
 ) -> None:
     study = study_file_for(plans, mocap, scale=scale, seed=seed, player_export=player_export, version=__version__)
+    write_scene_file(root / SCENE_FILE_NAME, handover_scene())
     write_study_file(root / STUDY_FILE_NAME, study)

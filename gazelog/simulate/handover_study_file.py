@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from gazelog.simulate.handover_scene_file import SCENE_FILE_NAME
 from gazelog.simulate.handover_session import TIME_ZONE
 from gazelog.simulate.params import MountParams
 from gazelog.simulate.plan import SessionPlan
@@ -98,6 +99,7 @@ def study_file_for(
             "recorded with Pupil Core glasses and OptiTrack Motive; written by gazelog simulate handover."
         ),
         paper=PAPER,
+        scene=SCENE_FILE_NAME,
         truth="truth",
         generator=GeneratorInfo("gazelog simulate handover", version, seed, scale.value),
     )

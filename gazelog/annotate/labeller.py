@@ -1,0 +1,275 @@
+"""The automatic gaze-cue labeller: a cue for every gaze sample and every world-video frame.
+
+For each gaze sample (a ray in the world) every target of the session's scene is scored:
+a ray that hits a target scores by how centrally it hits (the angle to the target's centre
+over the angle the target subtends), a ray that misses by its angle to the target over the
+target's tolerance; targets missed by more than their tolerance drop out. The best score
+wins, exact ties go to the target nearest in depth; no target left gives Outlier, a
+sample below ``min_confidence`` or inside a blink gives No Gaze. Which cue a target gives
+depends on who looks (:func:`target_cues`). Then every fixation gets the cue most of its
+samples have, and the samples of the saccade before it take that cue too (a saccade is
+labelled by where it lands, as the simulator's truth and a human annotator do). A world
+frame takes the label of the gaze sample nearest to it in time (the one gazelog's video
+overlay draws), within one frame period; a frame with no gaze ray near it (head not
+tracked) is left unlabelled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from gazelog.annotate.events import (
+    FixationMethod,
+    GazeEvent,
+    detect_blinks,
+    detect_fixations,
+    detect_saccades,
+    event_index,
+)
+from gazelog.annotate.geometry import RayHit, box, plane, sphere
+from gazelog.annotate.scene import PlacedTarget, SessionScene
+from gazelog.annotate.scene_file import ShapeKind, TargetRole
+from gazelog.annotate.streams import GazeRays, TrialSpan, WorldFrames
+from gazelog.cues import GazeCue
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+CUES = tuple(GazeCue)
+_CODE = {c: i for i, c in enumerate(CUES)}
+_NONE = -1
+_OUTLIER, _NO_GAZE = _CODE[GazeCue.OUTLIER], _CODE[GazeCue.NO_GAZE]
+#: Subtracted from a hit's centre angle so that every hit ranks before every miss.
+_HIT_RANK = 1000.0
+
+
+@dataclass(frozen=True)
+class LabelParams:
+    fixation_method: FixationMethod = FixationMethod.IDT
+    min_confidence: float = 0.6
+    #: Hit targets whose centres are within this angle of the best one are a tie, which the
+    #: nearest in depth wins (it hides the others). 0: only exact ties.
+    tie_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Labels:
+    """Cue codes (into :data:`CUES`, -1 = unlabelled), scores in [0, 1], angles and target names."""
+
+    code: IntArray
+    score: FloatArray
+    angle_deg: FloatArray
+    target: npt.NDArray[np.object_]
+
+    @property
+    def cue(self) -> list[str]:
+        return [CUES[c].value if c >= 0 else "" for c in self.code]
+
+
+@dataclass(frozen=True)
+class ParticipantLabels:
+    participant: str
+    rays: GazeRays
+    frames: WorldFrames
+    samples: Labels
+    frame_labels: Labels
+    sample_frame: IntArray
+    events: tuple[GazeEvent, ...]
+
+
+def _hit(t: PlacedTarget, rays: GazeRays) -> RayHit:
+    c, q = t.at(rays.t_ns)
+    o, d = rays.origin_m, rays.direction
+    if t.shape.kind is ShapeKind.SPHERE:
+        return sphere(o, d, c, t.shape.radius_m)
+    if t.shape.kind is ShapeKind.BOX:
+        s = t.shape.size_m
+        return box(o, d, c, q, (s[0], s[1], s[2]))
+    return plane(o, d, c, q, (t.shape.size_m[0], t.shape.size_m[1]))
+
+
+def _active_object(trials: tuple[TrialSpan, ...], t_ns: IntArray) -> npt.NDArray[np.object_]:
+    out = np.full(len(t_ns), "", dtype=object)
+    for tr in trials:
+        out[(t_ns >= tr.start_ns) & (t_ns < tr.stop_ns)] = tr.object_name
+    return out
+
+
+def target_cues(scene: SessionScene, viewer: str, t: PlacedTarget, t_ns: IntArray) -> IntArray:
+    """The cue code ``t`` gives ``viewer`` at each time, -1 where it gives none.
+
+    Face: the partner's face is Face (one's own face gives nothing). Hand: Own Hand or
+    Other's Hand. Cup: Cup if it is the object of the viewer's current trial, Other's Cup if
+    it is another participant's, else Cup for the viewer's own cups and Other's Cup for the
+    others'. Puzzle: Puzzle. Final position: Final Position for its owner only.
+    """
+    n = len(t_ns)
+    own = t.owner == viewer
+    if t.role is TargetRole.FACE:
+        return np.full(n, _NONE if own else _CODE[GazeCue.FACE], dtype=np.int64)
+    if t.role is TargetRole.HAND:
+        return np.full(n, _CODE[GazeCue.OWN_HAND if own else GazeCue.OTHER_HAND], dtype=np.int64)
+    if t.role is TargetRole.PUZZLE:
+        return np.full(n, _CODE[GazeCue.PUZZLE], dtype=np.int64)
+    if t.role is TargetRole.FINAL_POSITION:
+        return np.full(n, _CODE[GazeCue.FINAL_POSITION] if own else _NONE, dtype=np.int64)
+    codes = np.full(n, _CODE[GazeCue.CUP if own else GazeCue.OTHER_CUP], dtype=np.int64)
+    for p, trials in scene.trials.items():
+        if p != viewer:
+            codes[_active_object(trials, t_ns) == t.object_name] = _CODE[GazeCue.OTHER_CUP]
+    codes[_active_object(scene.trials.get(viewer, ()), t_ns) == t.object_name] = _CODE[GazeCue.CUP]
+    return codes
+
+
+@dataclass(frozen=True)
+class TargetScores:
+    """Every target against every sample, ``(targets, samples)``: rank (lower is better, ``inf``
+    when the target is no candidate), depth, angle, quality and the cue code it gives."""
+
+    names: tuple[str, ...]
+    rank: FloatArray
+    depth: FloatArray
+    angle: FloatArray
+    quality: FloatArray
+    codes: IntArray
+
+
+def score_targets(scene: SessionScene, viewer: str, rays: GazeRays) -> TargetScores:
+    n, k = len(rays.t_ns), len(scene.targets)
+    rank = np.full((k, n), np.inf)
+    depth = np.full((k, n), np.inf)
+    angle = np.full((k, n), np.nan)
+    quality = np.zeros((k, n))
+    codes = np.full((k, n), _NONE, dtype=np.int64)
+    for j, t in enumerate(scene.targets):
+        cue = target_cues(scene, viewer, t, rays.t_ns)
+        if not (cue >= 0).any():
+            continue
+        h = _hit(t, rays)
+        hit = h.angle_deg == 0.0
+        # Hits rank before every miss, by the angle to their centre; misses by angle over tolerance.
+        # The viewer's own hand only counts when nothing else is hit: a hand at work is on what it
+        # works on (the paper counts Own Hand while grasping as Cup).
+        hit_rank = _HIT_RANK / 2 if t.role is TargetRole.HAND and t.owner == viewer else _HIT_RANK
+        r = np.where(hit, h.centre_deg - hit_rank, h.angle_deg / t.tolerance_deg)
+        quality[j] = np.where(
+            hit,
+            1.0 - 0.5 * np.clip(h.centre_deg / np.maximum(h.radius_deg, 1e-9), 0.0, 1.0),
+            0.5 * (1.0 - h.angle_deg / t.tolerance_deg),
+        )
+        ok = (cue >= 0) & np.isfinite(r) & (r <= 1.0)
+        rank[j] = np.where(ok, r, np.inf)
+        depth[j] = np.where(ok, h.depth_m, np.inf)
+        angle[j] = h.angle_deg
+        codes[j] = cue
+    return TargetScores(tuple(t.name for t in scene.targets), rank, depth, angle, quality, codes)
+
+
+def _choose(rank: FloatArray, depth: FloatArray, tie: float) -> IntArray:
+    """Per column the row of the best rank; ranks within ``tie`` of it go to the nearest in depth."""
+    best = rank.min(axis=0)
+    tied = rank <= best + (tie if tie > 0 else 1e-12)
+    out: IntArray = np.argmin(np.where(tied, depth, np.inf), axis=0).astype(np.int64)
+    return out
+
+
+def label_samples(scores: TargetScores, *, tie_deg: float = 0.0) -> Labels:
+    """Each sample's best target (before blinks, confidence and fixations are considered)."""
+    k, n = scores.rank.shape
+    if not (k and n):
+        return Labels(
+            np.full(n, _OUTLIER, dtype=np.int64), np.ones(n), np.full(n, np.nan), np.full(n, "", dtype=object)
+        )
+    choice = _choose(scores.rank, scores.depth, tie_deg)
+    cols = np.arange(n)
+    found = np.isfinite(scores.rank[choice, cols])
+    return Labels(
+        np.where(found, scores.codes[choice, cols], _OUTLIER),
+        np.where(found, np.clip(scores.quality[choice, cols], 0.0, 1.0), 1.0),
+        np.where(found, scores.angle[choice, cols], np.nan),
+        np.where(found, np.asarray(scores.names, dtype=object)[choice], ""),
+    )
+
+
+def _invalid(rays: GazeRays, blinks: list[GazeEvent], min_confidence: float) -> npt.NDArray[np.bool_]:
+    bad = ~(rays.confidence >= min_confidence) | ~np.isfinite(rays.direction).all(axis=1)
+    bad |= event_index(len(rays.t_ns), blinks) >= 0
+    return np.asarray(bad, dtype=np.bool_)
+
+
+def label_participant(
+    scene: SessionScene, viewer: str, rays: GazeRays, frames: WorldFrames, params: LabelParams | None = None
+) -> ParticipantLabels:
+    params = params or LabelParams()
+    scores = score_targets(scene, viewer, rays)
+    per_sample = label_samples(scores, tie_deg=params.tie_deg)
+    blinks = detect_blinks(rays.t_ns, rays.confidence)
+    bad = _invalid(rays, blinks, params.min_confidence)
+    direction = rays.direction
+    # Blink samples count as low confidence for the detectors, so they break fixations.
+    conf = np.where(bad, 0.0, np.clip(np.nan_to_num(rays.confidence), 0.0, 1.0))
+    fixations = detect_fixations(params.fixation_method, rays.t_ns, direction, conf)
+    saccades = detect_saccades(rays.t_ns, direction, conf, fixations, min_confidence=params.min_confidence)
+    code = per_sample.code.copy()
+    score = per_sample.score.copy()
+    angle = per_sample.angle_deg.copy()
+    target = per_sample.target.copy()
+    fix_of = event_index(len(code), fixations)
+    for f in range(len(fixations)):
+        members = np.flatnonzero(fix_of == f)
+        idx = members[~bad[members]]
+        if not len(idx):
+            continue
+        # A fixation is one label, the cue most of its samples have (a vote beats averaging the
+        # ranks, which would favour big targets that noisy samples hit more often).
+        votes = np.bincount(code[idx], minlength=len(CUES))
+        win = int(np.argmax(votes))
+        agree = idx[code[idx] == win]
+        code[members] = win
+        score[members] = float(np.mean(per_sample.score[agree])) * votes[win] / len(idx)
+        finite = per_sample.angle_deg[agree][np.isfinite(per_sample.angle_deg[agree])]
+        angle[members] = float(np.median(finite)) if len(finite) else np.nan
+        names, counts = np.unique(per_sample.target[agree].astype(str), return_counts=True)
+        target[members] = names[int(np.argmax(counts))]
+    starts = np.array([ev.start_index for ev in fixations], dtype=np.int64)
+    for ev in saccades:
+        nxt = int(np.searchsorted(starts, ev.stop_index))
+        if nxt < len(fixations):
+            s = slice(ev.start_index, ev.stop_index)
+            landing = fixations[nxt].start_index
+            code[s], score[s], angle[s], target[s] = code[landing], score[landing], angle[landing], target[landing]
+    code[bad] = _NO_GAZE
+    score[bad] = 1.0 - np.clip(np.nan_to_num(rays.confidence[bad]), 0.0, 1.0)
+    angle[bad] = np.nan
+    target[bad] = ""
+    samples = Labels(code, score, angle, target)
+    nearest, sample_frame = _frames(frames.t_ns, rays.t_ns)
+    have = nearest >= 0
+    at = np.where(have, nearest, 0)
+    frame_labels = Labels(
+        np.where(have, code[at] if len(code) else _NONE, _NONE),
+        np.where(have, score[at] if len(code) else np.nan, np.nan),
+        np.where(have, angle[at] if len(code) else np.nan, np.nan),
+        np.where(have, target[at] if len(code) else "", ""),
+    )
+    events = tuple(sorted([*fixations, *saccades, *blinks], key=lambda e: (e.start_ns, e.kind.value)))
+    return ParticipantLabels(viewer, rays, frames, samples, frame_labels, sample_frame, events)
+
+
+def _frames(frame_t: IntArray, sample_t: IntArray) -> tuple[IntArray, IntArray]:
+    """For each frame the nearest sample within one frame period (-1 if none); for each sample its nearest frame."""
+    nf, ns = len(frame_t), len(sample_t)
+    if ns == 0 or nf == 0:
+        return np.full(nf, -1, dtype=np.int64), np.zeros(ns, dtype=np.int64)
+    j = np.clip(np.searchsorted(sample_t, frame_t), 0, ns - 1)
+    before = np.clip(j - 1, 0, None)
+    j = np.where(np.abs(sample_t[before] - frame_t) <= np.abs(sample_t[j] - frame_t), before, j)
+    period = int(np.median(np.diff(frame_t))) if nf > 1 else 1 << 62
+    nearest = np.where(np.abs(sample_t[j] - frame_t) <= period, j, -1).astype(np.int64)
+    i = np.clip(np.searchsorted(frame_t, sample_t), 0, nf - 1)
+    prev = np.clip(i - 1, 0, None)
+    i = np.where(np.abs(frame_t[prev] - sample_t) <= np.abs(frame_t[i] - sample_t), prev, i)
+    return nearest, i.astype(np.int64)
