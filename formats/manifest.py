@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
@@ -229,6 +231,27 @@ def schema_problems(data: Any, *, allow_unknown_fields: bool = False) -> list[tu
     return out
 
 
+#: Digests of manifests found valid in this process (a commit checks the manifest it writes,
+#: then every reader opened after it loads that same manifest again; a schema pass over a
+#: study's manifest takes about a second).
+_VALID: OrderedDict[tuple[bytes, bool], None] = OrderedDict()
+_VALID_MAX = 64
+
+
+def manifest_problems(data: dict[str, Any], *, allow_unknown_fields: bool = False) -> list[tuple[str, Any, str]]:
+    """:func:`schema_problems`, then :func:`consistency_problems`; remembered for valid manifests."""
+    key = (hashlib.sha256(json.dumps(data, sort_keys=True).encode()).digest(), allow_unknown_fields)
+    if key in _VALID:
+        _VALID.move_to_end(key)
+        return []
+    problems = schema_problems(data, allow_unknown_fields=allow_unknown_fields) or consistency_problems(data)
+    if not problems:
+        _VALID[key] = None
+        while len(_VALID) > _VALID_MAX:
+            _VALID.popitem(last=False)
+    return problems
+
+
 def consistency_problems(data: dict[str, Any]) -> list[tuple[str, Any, str]]:
     """Rules a JSON Schema cannot state: unique ids, references that resolve, ordered ranges."""
     out: list[tuple[str, Any, str]] = []
@@ -321,7 +344,7 @@ def load_manifest(root: Path) -> Manifest:
         raise UnsupportedVersionError(path, found=version, supported=str(FORMAT_MAJOR))
     minor = version.split(".", 1)[1] if "." in version else "0"
     newer_minor = int(major) == FORMAT_MAJOR and minor.isdigit() and int(minor) > FORMAT_MINOR
-    problems = schema_problems(data, allow_unknown_fields=newer_minor) or consistency_problems(data)
+    problems = manifest_problems(data, allow_unknown_fields=newer_minor)
     if problems:
         pointer, found, expected = problems[0]
         raise ManifestError(path, pointer=pointer, found=found, expected=expected)

@@ -49,10 +49,9 @@ from gazelog.formats.manifest import (
     MANIFEST_NAME,
     Manifest,
     SessionInfo,
-    consistency_problems,
     load_manifest,
+    manifest_problems,
     save_manifest,
-    schema_problems,
 )
 from gazelog.formats.mcap_io import Attachment, CameraIntrinsics, PassThroughChannel, StaticTransform
 from gazelog.formats.session_files import SessionContent, VideoInput, session_units, write_session_files
@@ -254,7 +253,7 @@ class DatasetWriter:
                 found="NaN or infinity",
                 expected="finite numbers (JSON has no NaN)",
             ) from None
-        problems = schema_problems(data) or consistency_problems(data)
+        problems = manifest_problems(data)
         if problems:
             pointer, found, expected = problems[0]
             raise ManifestError(self.root / MANIFEST_NAME, pointer=pointer, found=found, expected=expected)
