@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
@@ -148,6 +149,19 @@ def test_demo_converts_both_studies_and_refuses_to_overwrite(
     assert evaluation["summary"]["max_clock_error_ms"] < 5.0
     assert "sync against the truth: clock error median" in printed
     assert (out / "sync" / "sync_windows.png").stat().st_size > 10_000
+    # The label stage: automatic labels against the truth, as JSON, CSV and figures.
+    agreement = json.loads((out / "labels" / "agreement.json").read_text())
+    handover = agreement["handover"]
+    assert handover["kappa"] >= 0.85
+    recall = {c["cue"]: c["recall"] for c in handover["per_cue"]}
+    assert min(recall["cup"], recall["face"], recall["other_hand"]) >= 0.8
+    assert agreement["all"]["n"] > 4000
+    with (out / "labels" / "handover_per_cue.csv").open() as f:
+        rows = {r["cue"]: r for r in csv.DictReader(f)}
+    assert float(rows["face"]["recall"]) == pytest.approx(recall["face"], abs=1e-4)
+    assert (out / "labels" / "handover_confusion.png").stat().st_size > 10_000
+    assert "automatic labels vs truth (handover frames): kappa" in printed
+    assert {s.id.rsplit("/", 1)[-1] for s in ds.session("pair1_rep1").streams if s.kind == "label"} == {"auto", "truth"}
     before = (dataset / "gazelog.json").read_bytes()
 
     code = main(["demo", "--out", str(out)])

@@ -39,9 +39,8 @@ def test_every_frame_gets_a_label_and_the_dataset_stays_valid(labelled: Path, si
         new = {s.id: s.content_sha256 for s in info.streams}
         assert {k: new[k] for k in old} == old
         added = sorted(set(new) - set(old))
-        assert added == sorted(
-            f"{p}/{s}" for p in ("p1", "p2") for s in ("gaze_events", "gaze_labels/auto", "labels/auto", "labels/truth")
-        )
+        per_participant = ("gaze_events", "gaze_labels/auto", "labels/auto", "labels/truth")
+        assert added == sorted([*(f"{p}/{s}" for p in ("p1", "p2") for s in per_participant), "scene/carries"])
         assert label_sources(after) == {"auto": LabelKind.AUTO, "truth": LabelKind.TRUTH}
         labels = read_labels(after, sources=["auto"])
         frames = after.table("video_frame", sessions=[info.id])
@@ -163,3 +162,85 @@ def test_gaze_without_head_tracking_is_refused(dataset_copy: Path, sim_handover:
     assert "the head is not tracked" in msg
     with DatasetReader(dataset_copy) as ds:
         assert not [s for s in ds.session("s01").streams if s.kind == "label"]
+
+
+def test_capture_annotations_import_maps_pupil_time_to_frames(labelled: Path, tmp_path: Path) -> None:
+    """An annotator's hotkeys in Pupil Capture: cue labels held until the next one, trial marks skipped."""
+    from gazelog.annotate.streams import read_world_frames
+    from gazelog.simulate.pupil_files import pack_record
+
+    ds_path = tmp_path / "dataset"
+    shutil.copytree(labelled, ds_path)
+    with DatasetReader(ds_path) as ds:
+        info = ds.sessions[0]
+        frames = read_world_frames(ds, info, "p2")
+    t_s = frames.t_device_ns / 1e9
+    notes = [("face", 200), ("handover", 250), ("Other's Hand", 300), ("outlier", 400)]
+    folder = tmp_path / "capture"
+    folder.mkdir()
+    data = [
+        {"topic": "annotation", "label": lab, "timestamp": float(t_s[f]) + 0.001, "duration": 0.0} for lab, f in notes
+    ]
+    (folder / "annotation.pldata").write_bytes(b"".join(pack_record("annotation", d) for d in data))
+    np.save(folder / "annotation_timestamps.npy", np.array([d["timestamp"] for d in data]))
+    results = import_labels(ds_path, folder, source="bob", participant="p2")
+    assert results[0].skipped == 1
+    with DatasetReader(ds_path) as ds:
+        bob = read_labels(ds, sources=["bob"]).set_index("frame_index")
+    assert bob.index.min() == 200
+    assert bob.loc[299, "cue"] == "face"
+    assert bob.loc[300, "cue"] == "other_hand"
+    assert bob.loc[399, "cue"] == "other_hand"
+    assert bob.loc[400, "cue"] == "outlier"
+    assert bob.index.max() == int(frames.frame_index[-1])
+    assert (bob["kind"] == "imported").all()
+
+
+def test_import_errors_name_the_file(labelled: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    ds_path = tmp_path / "dataset"
+    shutil.copytree(labelled, ds_path)
+    bad = tmp_path / "labels.csv"
+    bad.write_text("start_frame,stop_frame,cue\n0,10,cupp\n", encoding="utf-8")
+    assert main(["label", "import", str(ds_path), str(bad), "--source", "x", "--participant", "p1"]) != 0
+    err = capsys.readouterr().err
+    assert str(bad) in err
+    assert "line 2" in err
+    assert "'cupp'" in err
+    assert main(["label", "import", str(ds_path), str(bad), "--source", "Bad Name"]) != 0
+    assert "label source name" in capsys.readouterr().err
+    with DatasetReader(ds_path) as ds:
+        assert set(label_sources(ds)) == {"auto", "truth"}
+
+
+def test_carries_match_the_true_grasps_and_releases(labelled: Path, sim_handover: Path) -> None:
+    """The carried cups' stints (stored as scene/carries) against the simulator's release times."""
+    import pyarrow.parquet as pq
+
+    with DatasetReader(labelled) as ds:
+        info = ds.sessions[0]
+        carries = ds.table("event", sessions=[info.id], streams=["scene/carries"])
+    truth = pq.read_table(sim_handover / "truth" / info.id / "trials.parquet").to_pandas()
+    payload = [json.loads(p) for p in carries["payload_json"]]
+    ends = carries["t"].astype("int64").to_numpy() + carries["duration_ns"].to_numpy()
+    # Every manipulation of the study: pick-and-place one stint, a handover two (giver, then receiver).
+    assert len(carries) == (truth["action"] == "pick_and_place").sum() + 2 * (truth["action"] == "handover").sum()
+    for _, tr in truth.iterrows():
+        mine = [
+            (end, p)
+            for end, p, cup in zip(ends, payload, carries["label"], strict=True)
+            if cup == tr["cup"] and p["participant"] == tr["participant"]
+        ]
+        # The stint of this participant with this cup that ends nearest the true release.
+        end, p = min(mine, key=lambda ep: abs(ep[0] - tr["release_ns"]))
+        assert p["put_down"] is (tr["action"] != "handover")
+        if tr["action"] == "handover":
+            # Both hold the cup from the receiver's grasp to the giver's release: the cup changes
+            # hands somewhere in there.
+            rx = truth[
+                (truth["action"] == "reception") & (truth["cup"] == tr["cup"]) & (truth["start_ns"] > tr["start_ns"])
+            ]
+            meet = int(rx["grasp_ns"].iloc[0])
+            assert meet - 100_000_000 <= end <= tr["release_ns"] + 200_000_000, tr.to_dict()
+        else:
+            # Put down when the hand comes to rest (below 6 cm/s: a little before it stops for good).
+            assert -200_000_000 < end - tr["release_ns"] < 50_000_000, tr.to_dict()

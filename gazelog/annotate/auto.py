@@ -12,15 +12,17 @@ import numpy as np
 
 from gazelog import __version__
 from gazelog.annotate.labeller import CUES, LabelParams, ParticipantLabels, label_participant
-from gazelog.annotate.scene import build_scene
+from gazelog.annotate.scene import SessionScene, build_scene
 from gazelog.annotate.scene_file import SCENE_ATTACHMENT, SceneModel
 from gazelog.annotate.store import (
     AUTO_SOURCE,
+    CARRIES_STREAM,
     EventStream,
     LabelKind,
     LabelRows,
     LabelStream,
     StreamRef,
+    events_stream_id,
     frame_stream_id,
     sample_stream_id,
     write_labels,
@@ -125,6 +127,7 @@ def _streams_for(
     ]
     ev = lab.events
     events = EventStream(
+        events_stream_id(p),
         p,
         np.array([e.start_ns for e in ev], dtype=np.int64),
         {
@@ -144,6 +147,7 @@ def _streams_for(
             ],
         },
         ray_ref,
+        (ray_info.id,),
     )
     return streams, events
 
@@ -200,8 +204,33 @@ def auto_label_session(
                 placed.notes,
             )
         )
+    if placed.carries:
+        events.append(_carries(placed, info))
     write_labels(root, session, streams, events)
     return results
+
+
+def _carries(placed: SessionScene, info: SessionInfo) -> EventStream:
+    rows = placed.carries
+    hands = tuple(sorted({f"{c.participant}/{b}" for _, c in rows for b in ("right_wrist", "left_wrist", "hand")}))
+    return EventStream(
+        CARRIES_STREAM,
+        None,
+        np.array([c.start_ns for _, c in rows], dtype=np.int64),
+        {
+            "duration_ns": np.array([c.stop_ns - c.start_ns for _, c in rows], dtype=np.int64),
+            "category": ["carry"] * len(rows),
+            "label": [name for name, _ in rows],
+            "payload_json": [
+                json.dumps(
+                    {"participant": c.participant, "put_down": c.released, "end_m": [round(v, 4) for v in c.release_m]}
+                )
+                for _, c in rows
+            ],
+        },
+        StreamRef("", "reference", "gazelog.annotate"),
+        tuple(h for h in hands if any(s.id == h for s in info.streams)),
+    )
 
 
 def auto_label_dataset(

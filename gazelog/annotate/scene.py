@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from gazelog.annotate.carry import TRIAL_MARGIN_NS, HandTrack, follow_object
+from gazelog.annotate.carry import TRIAL_MARGIN_NS, Carry, HandTrack, follow_object
 from gazelog.annotate.scene_file import SceneModel, SeatTarget, Shape, ShapeKind, TargetRole
 from gazelog.annotate.streams import PoseTrack, SessionStreams, TrialSpan
 from gazelog.errors import InvalidDataError
@@ -78,6 +78,8 @@ class SessionScene:
     targets: tuple[PlacedTarget, ...]
     trials: Mapping[str, tuple[TrialSpan, ...]]
     notes: tuple[str, ...]
+    #: Every stint of carrying a carried target: (its name, the stint), in time order.
+    carries: tuple[tuple[str, Carry], ...] = ()
 
 
 class _Spec(NamedTuple):
@@ -135,6 +137,7 @@ def build_scene(model: SceneModel, data: SessionStreams) -> SessionScene:
     """Place every target of ``model`` in the session ``data`` describes."""
     notes: list[str] = []
     targets: list[PlacedTarget] = []
+    carries: list[tuple[str, Carry]] = []
     hands: dict[str, PoseTrack] = {}
     for pt in model.participant_targets:
         tol = pt.tolerance_deg or model.tolerance_deg
@@ -168,12 +171,15 @@ def build_scene(model: SceneModel, data: SessionStreams) -> SessionScene:
             targets.append(_on_body(spec, pose, st.position_m, st.rotation_xyzw))
         elif st.carried and grid is not None and hand_tracks:
             spec = _Spec(st.name, st.role, owner, st.shape, tol, st.name)
-            targets.extend(_carried(model, st, spec, grid=grid, hands=hand_tracks, data=data))
+            placed, stints = _carried(model, st, spec, grid=grid, hands=hand_tracks, data=data)
+            targets.extend(placed)
+            carries.extend((st.name, c) for c in stints)
         else:
             if st.carried:
                 notes.append(f"{st.name}: no hand is tracked, so it stays where it starts")
             targets.append(_fixed(st.name, st, owner, tol, st.position_m))
-    return SessionScene(data.session, data.participants, tuple(targets), data.trials, tuple(notes))
+    ordered = tuple(sorted(carries, key=lambda nc: (nc[1].start_ns, nc[0])))
+    return SessionScene(data.session, data.participants, tuple(targets), data.trials, tuple(notes), ordered)
 
 
 def _carry_grid(data: SessionStreams) -> IntArray | None:
@@ -200,7 +206,7 @@ def _carried(
     grid: IntArray,
     hands: Sequence[HandTrack],
     data: SessionStreams,
-) -> list[PlacedTarget]:
+) -> tuple[list[PlacedTarget], tuple[Carry, ...]]:
     spans = {
         p: [(tr.start_ns, tr.stop_ns) for tr in trs if tr.object_name == st.name] for p, trs in data.trials.items()
     }
@@ -217,7 +223,7 @@ def _carried(
     out = [PlacedTarget(*spec, grid_ns=grid, centre_m=track.centre_m, rotation_xyzw=rot)]
     radius = model.carry.destination_radius_m
     if radius <= 0:
-        return out
+        return out, track.stints
     for k, stint in enumerate(track.stints):
         if not stint.released:
             continue
@@ -249,4 +255,4 @@ def _carried(
                 (start, stint.stop_ns),
             )
         )
-    return out
+    return out, track.stints

@@ -69,6 +69,10 @@ def events_stream_id(participant: str) -> str:
     return f"{participant}/gaze_events"
 
 
+#: Who carried which untracked object when (category ``carry``, label = the object), from the scene model.
+CARRIES_STREAM = "scene/carries"
+
+
 @dataclass(frozen=True)
 class StreamRef:
     """Where label rows come from: the stream they refer to, for clock, device and provenance."""
@@ -107,12 +111,14 @@ class LabelStream:
 
 @dataclass(frozen=True)
 class EventStream:
-    """Gaze events to write with the labels (``<participant>/gaze_events``)."""
+    """Events written with the labels: ``<participant>/gaze_events``, or :data:`CARRIES_STREAM`."""
 
-    participant: str
+    id: str
+    participant: str | None
     t_ns: npt.NDArray[np.int64]
     columns: dict[str, Any]
     refers_to: StreamRef
+    derived_from: tuple[str, ...] = ()
 
 
 def _label_columns(s: LabelStream) -> dict[str, Any]:
@@ -132,7 +138,7 @@ def write_labels(root: Path, session: str, labels: Sequence[LabelStream], events
     """Replace (or add) the given label and event streams of ``session`` in one atomic update."""
     with DatasetWriter(root) as dw, dw.update_session(session) as up:
         existing = set(up.stream_ids)
-        for sid in [s.id for s in labels] + [events_stream_id(e.participant) for e in events]:
+        for sid in [s.id for s in labels] + [e.id for e in events]:
             if sid in existing:
                 up.remove_stream(sid)
         for s in labels:
@@ -156,13 +162,13 @@ def write_labels(root: Path, session: str, labels: Sequence[LabelStream], events
         for e in events:
             up.add_stream(
                 StreamKind.EVENT,
-                events_stream_id(e.participant),
+                e.id,
                 e.t_ns,
                 e.columns,
                 device=e.refers_to.device,
                 clock=e.refers_to.clock,
                 participant=e.participant,
-                derived_from=(e.refers_to.stream,),
+                derived_from=tuple(d for d in e.derived_from if d in existing),
             )
 
 
