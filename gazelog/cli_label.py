@@ -72,7 +72,15 @@ def _auto(args: argparse.Namespace, out: Console, bar: Any) -> int:
             args.dataset, sessions=args.session or None, scene=scene, params=params, progress=bar
         )
     t = Table(title=f"{args.dataset}: automatic labels")
-    for col in ("session", "participant", "frames", "labelled", "fixations", *(c.display_name for c in GazeCue)):
+    for col in (
+        "session",
+        "participant",
+        "frames",
+        "labelled",
+        "fixations",
+        "offset °",
+        *(c.display_name for c in GazeCue),
+    ):
         t.add_column(col, justify="left" if col in ("session", "participant") else "right")
     for r in results:
         t.add_row(
@@ -81,6 +89,7 @@ def _auto(args: argparse.Namespace, out: Console, bar: Any) -> int:
             str(r.frames),
             str(r.frames_labelled),
             str(r.fixations),
+            "-" if r.gaze_offset_deg is None else f"{r.gaze_offset_deg:.2f}",
             *(str(r.cue_frames[c.value]) for c in GazeCue),
         )
     out.print(t)

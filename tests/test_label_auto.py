@@ -244,3 +244,19 @@ def test_carries_match_the_true_grasps_and_releases(labelled: Path, sim_handover
         else:
             # Put down when the hand comes to rest (below 6 cm/s: a little before it stops for good).
             assert -200_000_000 < end - tr["release_ns"] < 50_000_000, tr.to_dict()
+
+
+def test_the_gaze_offset_found_is_the_trackers_calibration_error(labelled: Path, sim_handover: Path) -> None:
+    """The labeller's constant gaze offset against the simulated calibration error of each recording."""
+    with DatasetReader(labelled) as ds:
+        info = ds.sessions[0]
+        meta = {s.participant: s.metadata for s in info.streams if s.id.endswith("/labels/auto")}
+    scene = json.loads((sim_handover / "truth" / info.id / "scene.json").read_text())
+    for p in ("p1", "p2"):
+        assert meta[p]["gaze_offset_applied"] is True
+        assert meta[p]["gaze_offset_fixations"] >= 20
+        q = json.loads(meta[p]["gaze_offset_xyzw"])
+        assert np.linalg.norm(q) == pytest.approx(1.0)
+        # The fit also takes in the sync's mount error and where on the targets people look.
+        true_deg = scene["participants"][p]["calibration_error_deg"]
+        assert meta[p]["gaze_offset_deg"] == pytest.approx(true_deg, abs=0.5)

@@ -7,6 +7,7 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +48,8 @@ class AutoLabelResult:
     fixations: int
     cue_frames: dict[str, int]
     notes: tuple[str, ...] = field(default_factory=tuple)
+    #: The constant gaze offset found and taken out (degrees), None if there were too few fixations.
+    gaze_offset_deg: float | None = None
 
 
 def session_scene_model(ds: DatasetReader, info: SessionInfo) -> SceneModel:
@@ -101,6 +104,17 @@ def _streams_for(
     ray_ref = StreamRef(ray_info.id, ray_info.clock, ray_info.device)
     frame_ref = StreamRef(frame_info.id, frame_info.clock, frame_info.device)
     derived = (frame_info.id, ray_info.id)
+    off = lab.offset
+    extra: dict[str, Any] = (
+        {}
+        if off is None
+        else {
+            "gaze_offset_deg": round(off.angle_deg, 4),
+            "gaze_offset_applied": off.applied,
+            "gaze_offset_xyzw": json.dumps([round(v, 8) for v in off.rotation_xyzw]),
+            "gaze_offset_fixations": off.fixations,
+        }
+    )
     streams = [
         LabelStream(
             frame_stream_id(p, AUTO_SOURCE),
@@ -112,6 +126,7 @@ def _streams_for(
             frame_rows,
             frame_ref,
             derived,
+            extra,
         ),
         LabelStream(
             sample_stream_id(p, AUTO_SOURCE),
@@ -123,6 +138,7 @@ def _streams_for(
             sample_rows,
             ray_ref,
             derived,
+            extra,
         ),
     ]
     ev = lab.events
@@ -179,7 +195,14 @@ def auto_label_session(
         if not who:
             raise InvalidDataError(f"session {session!r}", found="no gaze streams", expected="a participant with gaze")
         labelled = [
-            label_participant(placed, p, read_gaze_rays(ds, info, p), read_world_frames(ds, info, p), params)
+            label_participant(
+                placed,
+                p,
+                read_gaze_rays(ds, info, p),
+                read_world_frames(ds, info, p),
+                params,
+                head=data.poses.get(f"{p}/head"),
+            )
             for p in who
         ]
     annotator = f"gazelog {__version__} ({params.fixation_method.value})"
@@ -202,6 +225,7 @@ def auto_label_session(
                 sum(1 for ev in lab.events if ev.kind.value == "fixation"),
                 {c.value: counts.get(c.value, 0) for c in CUES},
                 placed.notes,
+                lab.offset.angle_deg if lab.offset is not None and lab.offset.applied else None,
             )
         )
     if placed.carries:

@@ -1,17 +1,19 @@
 """The automatic gaze-cue labeller: a cue for every gaze sample and every world-video frame.
 
-For each gaze sample (a ray in the world) every target of the session's scene is scored:
-a ray that hits a target scores by how centrally it hits (the angle to the target's centre
-over the angle the target subtends), a ray that misses by its angle to the target over the
-target's tolerance; targets missed by more than their tolerance drop out. The best score
-wins, exact ties go to the target nearest in depth; no target left gives Outlier, a
-sample below ``min_confidence`` or inside a blink gives No Gaze. Which cue a target gives
-depends on who looks (:func:`target_cues`). Then every fixation gets the cue most of its
-samples have, and the samples of the saccade before it take that cue too (a saccade is
-labelled by where it lands, as the simulator's truth and a human annotator do). A world
-frame takes the label of the gaze sample nearest to it in time (the one gazelog's video
-overlay draws), within one frame period; a frame with no gaze ray near it (head not
-tracked) is left unlabelled.
+For each gaze sample (a ray in the world) every target of the session's scene is scored: a
+ray that hits a target's shape ranks by the angle between it and the target's centre, every
+hit before every miss; a ray that misses ranks by its angle to the shape over the target's
+tolerance, and targets missed by more than that drop out. The best rank wins, ties go to the
+target nearest in depth, and the viewer's own hand over the puzzle counts as the puzzle. No
+target left gives Outlier; a sample below ``min_confidence`` or inside a blink gives No
+Gaze. Which cue a target gives depends on who looks (:func:`target_cues`). Every fixation
+then gets the cue most of its samples have, and the samples of the saccade before it take
+that cue too (a saccade is labelled by where it lands, as the simulator's truth and a human
+annotator do). With the head track, the tracker's constant gaze offset is estimated from the
+fixations on small targets, taken out, and the samples labelled again
+(:mod:`gazelog.annotate.offset`). A world frame takes the label of the gaze sample nearest to
+it in time (the one gazelog's video overlay draws), within one frame period; a frame with no
+gaze ray near it (head not tracked) is left unlabelled. Described in ``docs/labels.md``.
 """
 
 from __future__ import annotations
@@ -30,9 +32,10 @@ from gazelog.annotate.events import (
     event_index,
 )
 from gazelog.annotate.geometry import RayHit, box, plane, sphere
+from gazelog.annotate.offset import GazeOffset, apply_offset, estimate_offset
 from gazelog.annotate.scene import PlacedTarget, SessionScene
 from gazelog.annotate.scene_file import ShapeKind, TargetRole
-from gazelog.annotate.streams import GazeRays, TrialSpan, WorldFrames
+from gazelog.annotate.streams import GazeRays, PoseTrack, TrialSpan, WorldFrames
 from gazelog.cues import GazeCue
 
 FloatArray = npt.NDArray[np.float64]
@@ -42,6 +45,10 @@ CUES = tuple(GazeCue)
 _CODE = {c: i for i, c in enumerate(CUES)}
 _NONE = -1
 _OUTLIER, _NO_GAZE = _CODE[GazeCue.OUTLIER], _CODE[GazeCue.NO_GAZE]
+#: Offset estimates, each from the labels the previous one gave.
+OFFSET_PASSES = 2
+#: The kind (in :class:`TargetScores`) of the viewer's own hand; the others are their role's value.
+_OWN_HAND_KIND = "own_hand"
 #: Subtracted from a hit's centre angle so that every hit ranks before every miss.
 _HIT_RANK = 1000.0
 
@@ -53,6 +60,9 @@ class LabelParams:
     #: Hit targets whose centres are within this angle of the best one are a tie, which the
     #: nearest in depth wins (it hides the others). 0: only exact ties.
     tie_deg: float = 0.0
+    #: Estimate the tracker's constant gaze offset from the fixations on small targets and take
+    #: it out before labelling (:mod:`gazelog.annotate.offset`).
+    correct_offset: bool = True
 
 
 @dataclass(frozen=True)
@@ -78,6 +88,8 @@ class ParticipantLabels:
     frame_labels: Labels
     sample_frame: IntArray
     events: tuple[GazeEvent, ...]
+    #: The constant gaze offset found (and taken out of ``rays`` when ``applied``), or None.
+    offset: GazeOffset | None = None
 
 
 def _hit(t: PlacedTarget, rays: GazeRays) -> RayHit:
@@ -127,10 +139,12 @@ def target_cues(scene: SessionScene, viewer: str, t: PlacedTarget, t_ns: IntArra
 @dataclass(frozen=True)
 class TargetScores:
     """Every target against every sample, ``(targets, samples)``: rank (lower is better, ``inf``
-    when the target is no candidate), depth, angle, quality and the cue code it gives."""
+    when the target is no candidate; below 0 for a hit), depth, angle, quality and the cue code
+    it gives; ``kinds`` the targets' roles, ``own_hand`` for the viewer's own hand."""
 
     names: tuple[str, ...]
     rank: FloatArray
+    kinds: tuple[str, ...]
     depth: FloatArray
     angle: FloatArray
     quality: FloatArray
@@ -151,10 +165,7 @@ def score_targets(scene: SessionScene, viewer: str, rays: GazeRays) -> TargetSco
         h = _hit(t, rays)
         hit = h.angle_deg == 0.0
         # Hits rank before every miss, by the angle to their centre; misses by angle over tolerance.
-        # The viewer's own hand only counts when nothing else is hit: a hand at work is on what it
-        # works on (the paper counts Own Hand while grasping as Cup).
-        hit_rank = _HIT_RANK / 2 if t.role is TargetRole.HAND and t.owner == viewer else _HIT_RANK
-        r = np.where(hit, h.centre_deg - hit_rank, h.angle_deg / t.tolerance_deg)
+        r = np.where(hit, h.centre_deg - _HIT_RANK, h.angle_deg / t.tolerance_deg)
         quality[j] = np.where(
             hit,
             1.0 - 0.5 * np.clip(h.centre_deg / np.maximum(h.radius_deg, 1e-9), 0.0, 1.0),
@@ -165,7 +176,10 @@ def score_targets(scene: SessionScene, viewer: str, rays: GazeRays) -> TargetSco
         depth[j] = np.where(ok, h.depth_m, np.inf)
         angle[j] = h.angle_deg
         codes[j] = cue
-    return TargetScores(tuple(t.name for t in scene.targets), rank, depth, angle, quality, codes)
+    kinds = tuple(
+        _OWN_HAND_KIND if t.role is TargetRole.HAND and t.owner == viewer else t.role.value for t in scene.targets
+    )
+    return TargetScores(tuple(t.name for t in scene.targets), rank, kinds, depth, angle, quality, codes)
 
 
 def _choose(rank: FloatArray, depth: FloatArray, tie: float) -> IntArray:
@@ -185,6 +199,14 @@ def label_samples(scores: TargetScores, *, tie_deg: float = 0.0) -> Labels:
         )
     choice = _choose(scores.rank, scores.depth, tie_deg)
     cols = np.arange(n)
+    # The viewer's own hand over the puzzle is picking pieces: the paper's Puzzle, not Own Hand.
+    own = np.array([kind == _OWN_HAND_KIND for kind in scores.kinds])
+    puzzle = np.array([kind == TargetRole.PUZZLE.value for kind in scores.kinds])
+    hits = scores.rank < 0
+    puzzle_rank = np.where(puzzle[:, None] & hits, scores.rank, np.inf)
+    best_puzzle = np.argmin(puzzle_rank, axis=0)
+    switch = own[choice] & hits[choice, cols] & np.isfinite(puzzle_rank[best_puzzle, cols])
+    choice = np.where(switch, best_puzzle, choice)
     found = np.isfinite(scores.rank[choice, cols])
     return Labels(
         np.where(found, scores.codes[choice, cols], _OUTLIER),
@@ -200,23 +222,32 @@ def _invalid(rays: GazeRays, blinks: list[GazeEvent], min_confidence: float) -> 
     return np.asarray(bad, dtype=np.bool_)
 
 
-def label_participant(
-    scene: SessionScene, viewer: str, rays: GazeRays, frames: WorldFrames, params: LabelParams | None = None
-) -> ParticipantLabels:
-    params = params or LabelParams()
-    scores = score_targets(scene, viewer, rays)
-    per_sample = label_samples(scores, tie_deg=params.tie_deg)
+@dataclass(frozen=True)
+class _Events:
+    bad: npt.NDArray[np.bool_]
+    fixations: list[GazeEvent]
+    saccades: list[GazeEvent]
+    blinks: list[GazeEvent]
+
+
+def _events(rays: GazeRays, params: LabelParams) -> _Events:
     blinks = detect_blinks(rays.t_ns, rays.confidence)
     bad = _invalid(rays, blinks, params.min_confidence)
-    direction = rays.direction
     # Blink samples count as low confidence for the detectors, so they break fixations.
     conf = np.where(bad, 0.0, np.clip(np.nan_to_num(rays.confidence), 0.0, 1.0))
-    fixations = detect_fixations(params.fixation_method, rays.t_ns, direction, conf)
-    saccades = detect_saccades(rays.t_ns, direction, conf, fixations, min_confidence=params.min_confidence)
+    fixations = detect_fixations(params.fixation_method, rays.t_ns, rays.direction, conf)
+    saccades = detect_saccades(rays.t_ns, rays.direction, conf, fixations, min_confidence=params.min_confidence)
+    return _Events(bad, fixations, saccades, blinks)
+
+
+def resolve(scene: SessionScene, viewer: str, rays: GazeRays, ev: _Events, params: LabelParams) -> Labels:
+    """Sample labels with one label per fixation, saccades labelled by their landing, No Gaze."""
+    per_sample = label_samples(score_targets(scene, viewer, rays), tie_deg=params.tie_deg)
     code = per_sample.code.copy()
     score = per_sample.score.copy()
     angle = per_sample.angle_deg.copy()
     target = per_sample.target.copy()
+    bad, fixations = ev.bad, ev.fixations
     fix_of = event_index(len(code), fixations)
     for f in range(len(fixations)):
         members = np.flatnonzero(fix_of == f)
@@ -234,29 +265,61 @@ def label_participant(
         angle[members] = float(np.median(finite)) if len(finite) else np.nan
         names, counts = np.unique(per_sample.target[agree].astype(str), return_counts=True)
         target[members] = names[int(np.argmax(counts))]
-    starts = np.array([ev.start_index for ev in fixations], dtype=np.int64)
-    for ev in saccades:
-        nxt = int(np.searchsorted(starts, ev.stop_index))
+    starts = np.array([e.start_index for e in fixations], dtype=np.int64)
+    for e in ev.saccades:
+        nxt = int(np.searchsorted(starts, e.stop_index))
         if nxt < len(fixations):
-            s = slice(ev.start_index, ev.stop_index)
+            s = slice(e.start_index, e.stop_index)
             landing = fixations[nxt].start_index
             code[s], score[s], angle[s], target[s] = code[landing], score[landing], angle[landing], target[landing]
     code[bad] = _NO_GAZE
     score[bad] = 1.0 - np.clip(np.nan_to_num(rays.confidence[bad]), 0.0, 1.0)
     angle[bad] = np.nan
     target[bad] = ""
-    samples = Labels(code, score, angle, target)
+    return Labels(code, score, angle, target)
+
+
+def label_participant(
+    scene: SessionScene,
+    viewer: str,
+    rays: GazeRays,
+    frames: WorldFrames,
+    params: LabelParams | None = None,
+    *,
+    head: PoseTrack | None = None,
+) -> ParticipantLabels:
+    """Label one participant's gaze samples and world frames; with the ``head`` track (and
+    ``params.correct_offset``) the constant gaze offset is estimated and taken out first."""
+    params = params or LabelParams()
+    ev = _events(rays, params)
+    samples = resolve(scene, viewer, rays, ev, params)
+    offset = None
+    measured = rays
+    if head is not None and params.correct_offset and len(rays.t_ns):
+        by_name = {t.name: t for t in scene.targets}
+        # Estimate from the labels, relabel, estimate again from the better labels (on the
+        # measured rays each time), relabel: the second estimate is the one kept.
+        for _ in range(OFFSET_PASSES):
+            targets = [by_name.get(str(samples.target[f.start_index])) for f in ev.fixations]
+            found = estimate_offset(measured, head, ev.fixations, targets, ~ev.bad)
+            if found is None or not found.applied:
+                offset = offset or found
+                break
+            offset = found
+            rays = apply_offset(measured, head, found)
+            samples = resolve(scene, viewer, rays, ev, params)
     nearest, sample_frame = _frames(frames.t_ns, rays.t_ns)
     have = nearest >= 0
     at = np.where(have, nearest, 0)
+    n = len(samples.code)
     frame_labels = Labels(
-        np.where(have, code[at] if len(code) else _NONE, _NONE),
-        np.where(have, score[at] if len(code) else np.nan, np.nan),
-        np.where(have, angle[at] if len(code) else np.nan, np.nan),
-        np.where(have, target[at] if len(code) else "", ""),
+        np.where(have, samples.code[at] if n else _NONE, _NONE),
+        np.where(have, samples.score[at] if n else np.nan, np.nan),
+        np.where(have, samples.angle_deg[at] if n else np.nan, np.nan),
+        np.where(have, samples.target[at] if n else "", ""),
     )
-    events = tuple(sorted([*fixations, *saccades, *blinks], key=lambda e: (e.start_ns, e.kind.value)))
-    return ParticipantLabels(viewer, rays, frames, samples, frame_labels, sample_frame, events)
+    events = tuple(sorted([*ev.fixations, *ev.saccades, *ev.blinks], key=lambda e: (e.start_ns, e.kind.value)))
+    return ParticipantLabels(viewer, rays, frames, samples, frame_labels, sample_frame, events, offset)
 
 
 def _frames(frame_t: IntArray, sample_t: IntArray) -> tuple[IntArray, IntArray]:

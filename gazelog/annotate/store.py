@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -107,6 +107,8 @@ class LabelStream:
     rows: LabelRows
     refers_to: StreamRef
     derived_from: tuple[str, ...] = ()
+    #: More metadata for the stream (JSON scalars), e.g. the labeller's gaze offset.
+    metadata: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -157,6 +159,7 @@ def write_labels(root: Path, session: str, labels: Sequence[LabelStream], events
                     "label_kind": s.kind.value,
                     "revision": s.revision,
                     "refers_to": s.refers_to.stream,
+                    **s.metadata,
                 },
             )
         for e in events:
