@@ -28,7 +28,7 @@ from gazelog.clock import ClockModel, identity_clock
 from gazelog.errors import CorruptFileError, InvalidDataError, MissingFileError, NotFoundError, UsageError
 from gazelog.formats.cdr import CdrReader
 from gazelog.formats.commit import commit_units, dataset_lock, discard_stage, new_stage
-from gazelog.formats.inputs import StreamData, prepare_stream
+from gazelog.formats.inputs import StreamData
 from gazelog.formats.kinds import STREAM_COLUMN, ColumnType, KindSpec, StreamKind, kind_spec
 from gazelog.formats.manifest import Manifest, SessionInfo, StreamInfo
 from gazelog.formats.mcap_io import TF_STATIC_TOPIC, TF_TOPIC, Attachment, PassThroughChannel, StaticTransform
@@ -36,7 +36,7 @@ from gazelog.formats.parquet_io import table_columns
 from gazelog.formats.reader import DatasetReader
 from gazelog.formats.session_files import SessionContent, session_units, write_session_files
 from gazelog.formats.typestore import MESSAGE_ENCODING, SCHEMA_ENCODING
-from gazelog.formats.writer import REFERENCE_CLOCK, RESERVED_METADATA_PREFIX
+from gazelog.formats.writer import REFERENCE_CLOCK, RESERVED_METADATA_PREFIX, session_stream
 
 if TYPE_CHECKING:
     from gazelog.formats.writer import DatasetWriter
@@ -100,35 +100,18 @@ class SessionUpdate:
                 found=repr(stream_id),
                 expected="a stream id not in the session (remove_stream it first to replace it)",
             )
-        clock = info.get("clock")
-        if clock not in self._clocks:
-            raise InvalidDataError(
-                f"stream {stream_id!r} clock",
-                found=repr(clock),
-                expected=f"one of the session's clocks {sorted(self._clocks)}",
-            )
-        if info.get("t_device_ns") is None:
-            times = np.asarray(t_ns)
-            if times.dtype.kind in "iu" and times.ndim == 1:
-                info = {**info, "t_device_ns": self._clocks[clock].to_device(times)}
-        data = prepare_stream(kind, stream_id, t_ns, columns, **info)
-        if data.topic in (TF_TOPIC, TF_STATIC_TOPIC):
-            raise InvalidDataError(
-                f"stream {stream_id!r} topic", found=data.topic, expected="a topic other than /tf and /tf_static"
-            )
-        if data.participant is not None and data.participant not in self._base.participants:
-            raise InvalidDataError(
-                f"stream {stream_id!r} participant",
-                found=repr(data.participant),
-                expected=f"one of the session's participants {list(self._base.participants)}",
-            )
-        for ref in data.derived_from:
-            if ref not in self._kept and ref not in self._added:
-                raise InvalidDataError(
-                    f"stream {stream_id!r} derived_from",
-                    found=repr(ref),
-                    expected="streams of the session (kept, or added in this update before it)",
-                )
+        data = session_stream(
+            kind,
+            stream_id,
+            t_ns,
+            columns,
+            info,
+            clocks=self._clocks,
+            participants=self._base.participants,
+            known=[*self._kept, *self._added],
+            clocks_expected=f"one of the session's clocks {sorted(self._clocks)}",
+            known_expected="streams of the session (kept, or added in this update before it)",
+        )
         self._added[stream_id] = data
         return data
 

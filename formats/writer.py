@@ -53,7 +53,14 @@ from gazelog.formats.manifest import (
     manifest_problems,
     save_manifest,
 )
-from gazelog.formats.mcap_io import Attachment, CameraIntrinsics, PassThroughChannel, StaticTransform
+from gazelog.formats.mcap_io import (
+    TF_STATIC_TOPIC,
+    TF_TOPIC,
+    Attachment,
+    CameraIntrinsics,
+    PassThroughChannel,
+    StaticTransform,
+)
 from gazelog.formats.session_files import SessionContent, VideoInput, session_units, write_session_files
 
 if TYPE_CHECKING:
@@ -82,6 +89,50 @@ def _version() -> str:
     from gazelog import __version__
 
     return __version__
+
+
+def session_stream(
+    kind: StreamKind | str,
+    stream_id: str,
+    t_ns: npt.ArrayLike,
+    columns: Mapping[str, Any],
+    info: Mapping[str, Any],
+    *,
+    clocks: Mapping[str, ClockModel],
+    participants: Sequence[str],
+    known: Iterable[str],
+    clocks_expected: str,
+    known_expected: str,
+) -> StreamData:
+    """:func:`prepare_stream` for a stream of a session (a new one, or one added by an update).
+
+    Its clock must be one of ``clocks`` (device times default to the clock's inverse model),
+    its participant one of ``participants``, its ``derived_from`` streams among ``known``, and
+    its topic not ``/tf`` or ``/tf_static``.
+    """
+    clock = info.get("clock")
+    if clock not in clocks:
+        raise InvalidDataError(f"stream {stream_id!r} clock", found=repr(clock), expected=clocks_expected)
+    if info.get("t_device_ns") is None:
+        times = np.asarray(t_ns)
+        if times.dtype.kind in "iu" and times.ndim == 1:
+            info = {**info, "t_device_ns": clocks[clock].to_device(times)}
+    data = prepare_stream(kind, stream_id, t_ns, columns, **info)
+    if data.topic in (TF_TOPIC, TF_STATIC_TOPIC):
+        raise InvalidDataError(
+            f"stream {stream_id!r} topic", found=data.topic, expected="a topic other than /tf and /tf_static"
+        )
+    if data.participant is not None and data.participant not in participants:
+        raise InvalidDataError(
+            f"stream {stream_id!r} participant",
+            found=repr(data.participant),
+            expected=f"one of the session's participants {list(participants)}",
+        )
+    have = set(known)
+    for ref in data.derived_from:
+        if ref not in have:
+            raise InvalidDataError(f"stream {stream_id!r} derived_from", found=repr(ref), expected=known_expected)
+    return data
 
 
 class DatasetWriter:
@@ -342,31 +393,18 @@ class SessionWriter:
             raise InvalidDataError(
                 "stream id", found=repr(stream_id), expected="a stream id not yet used in this session"
             )
-        clock = info.get("clock")
-        if clock not in self._clocks:
-            raise InvalidDataError(
-                f"stream {stream_id!r} clock",
-                found=repr(clock),
-                expected=f"a clock added with add_clock ({sorted(self._clocks)})",
-            )
-        if info.get("t_device_ns") is None:
-            times = np.asarray(t_ns)
-            if times.dtype.kind in "iu" and times.ndim == 1:
-                info = {**info, "t_device_ns": self._clocks[clock].to_device(times)}
-        data = prepare_stream(kind, stream_id, t_ns, columns, **info)
-        if data.participant is not None and data.participant not in self.participants:
-            raise InvalidDataError(
-                f"stream {stream_id!r} participant",
-                found=repr(data.participant),
-                expected=f"one of the session's participants {list(self.participants)}",
-            )
-        for ref in data.derived_from:
-            if ref not in self._streams:
-                raise InvalidDataError(
-                    f"stream {stream_id!r} derived_from",
-                    found=repr(ref),
-                    expected="streams added to this session before it",
-                )
+        data = session_stream(
+            kind,
+            stream_id,
+            t_ns,
+            columns,
+            info,
+            clocks=self._clocks,
+            participants=self.participants,
+            known=self._streams,
+            clocks_expected=f"a clock added with add_clock ({sorted(self._clocks)})",
+            known_expected="streams added to this session before it",
+        )
         self._streams[stream_id] = data
         return data
 

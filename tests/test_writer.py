@@ -212,6 +212,17 @@ def test_unknown_clock_raises_when_the_stream_is_added(root: Path) -> None:
     assert_untouched(root, before)
 
 
+def test_a_stream_cannot_take_the_tf_topics(root: Path) -> None:
+    """Stream ids ``tf`` and ``tf_static`` would share a topic with the derived /tf channels."""
+    before = snapshot(root)
+    with DatasetWriter(root) as w:
+        sw = w.session("new", participants=["p1"])
+        for sid in ("tf", "tf_static"):
+            with pytest.raises(InvalidDataError, match=rf"stream '{sid}' topic: found /{sid}, expected a topic other"):
+                build_stream(StreamKind.POSE, N, 3, stream_id=sid).add_to(sw)
+    assert_untouched(root, before)
+
+
 def test_other_session_level_rules(root: Path) -> None:
     before = snapshot(root)
     with DatasetWriter(root) as w:
