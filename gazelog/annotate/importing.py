@@ -58,8 +58,12 @@ class ImportResult:
 
 
 def _is_player_csv(path: Path) -> bool:
-    with path.open(newline="", encoding="utf-8-sig") as f:
-        header = next(csv.reader(f), [])
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as f:
+            header = next(csv.reader(f), [])
+    except (UnicodeDecodeError, csv.Error):
+        return False  # the label CSV reader reports what is wrong with it, with the line
+
     names = {h.strip().lower() for h in header}
     return {"index", "timestamp", "label"} <= names
 
