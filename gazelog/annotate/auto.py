@@ -236,7 +236,12 @@ def auto_label_session(
 
 def _carries(placed: SessionScene, info: SessionInfo) -> EventStream:
     rows = placed.carries
-    hands = tuple(sorted({f"{c.participant}/{b}" for _, c in rows for b in ("right_wrist", "left_wrist", "hand")}))
+    parts = ("right_wrist", "left_wrist", "hand")
+    hands = [
+        s for s in info.streams if s.participant is not None and any(s.id == f"{s.participant}/{b}" for b in parts)
+    ]
+    # On the hands' clock: the carries are read off their motion.
+    ref = StreamRef(hands[0].id, hands[0].clock, hands[0].device) if hands else StreamRef("", "reference", "gazelog")
     return EventStream(
         CARRIES_STREAM,
         None,
@@ -252,8 +257,8 @@ def _carries(placed: SessionScene, info: SessionInfo) -> EventStream:
                 for _, c in rows
             ],
         },
-        StreamRef("", "reference", "gazelog.annotate"),
-        tuple(h for h in hands if any(s.id == h for s in info.streams)),
+        ref,
+        tuple(sorted(s.id for s in hands)),
     )
 
 
