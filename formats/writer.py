@@ -111,7 +111,7 @@ def session_stream(
     its topic not ``/tf`` or ``/tf_static``.
     """
     clock = info.get("clock")
-    if clock not in clocks:
+    if not isinstance(clock, str) or clock not in clocks:
         raise InvalidDataError(f"stream {stream_id!r} clock", found=repr(clock), expected=clocks_expected)
     if info.get("t_device_ns") is None:
         times = np.asarray(t_ns)
