@@ -175,6 +175,20 @@ def write_labels(root: Path, session: str, labels: Sequence[LabelStream], events
             )
 
 
+def _kind(session: str, stream: str, value: Any) -> LabelKind:
+    """A label stream's kind; streams written by other tools without one count as manual."""
+    if value is None:
+        return LabelKind.MANUAL
+    try:
+        return LabelKind(value)
+    except ValueError:
+        raise InvalidDataError(
+            f"session {session!r} stream {stream!r} metadata label_kind",
+            found=repr(value),
+            expected=f"one of {[k.value for k in LabelKind]}",
+        ) from None
+
+
 _COLUMNS = ["frame_index", "cue", "source", "annotator", "revision", "score", "angle_deg"]
 
 
@@ -184,7 +198,7 @@ def label_sources(ds: DatasetReader, session: str | None = None) -> dict[str, La
     for info in ds.sessions if session is None else (ds.session(session),):
         for st in info.streams:
             if st.kind == StreamKind.LABEL.value and "/labels/" in st.id:
-                out[st.id.rsplit("/", 1)[1]] = LabelKind(st.metadata.get("label_kind", LabelKind.MANUAL.value))
+                out[st.id.rsplit("/", 1)[1]] = _kind(info.id, st.id, st.metadata.get("label_kind"))
     return dict(sorted(out.items()))
 
 
