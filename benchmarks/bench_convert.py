@@ -60,18 +60,8 @@ MiB = 1024 * 1024
 
 
 # -- in the child processes -------------------------------------------------------------------
-def _status_kib(field: str) -> int | None:
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith(field + ":"):
-                return int(line.split()[1])
-    except OSError:
-        pass
-    return None
-
-
 def _peak_kib() -> int:
-    own = _status_kib("VmHWM") or resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    own = C.status_kib("VmHWM") or resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return max(own, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
 
 
@@ -97,7 +87,7 @@ def _import_everything() -> None:
 
 def child_baseline() -> dict[str, Any]:
     _import_everything()
-    return {"rss_kib": _status_kib("VmRSS"), "peak_kib": _peak_kib()}
+    return {"rss_kib": C.status_kib("VmRSS"), "peak_kib": _peak_kib()}
 
 
 def child_convert(study: Path, out: Path, video: str, jobs: int) -> dict[str, Any]:
@@ -136,7 +126,7 @@ class _Phases:
 
     def _sample(self) -> None:
         while not self._stop.wait(0.02):
-            rss = _status_kib("VmRSS") or 0
+            rss = C.status_kib("VmRSS") or 0
             top = self.stack[-1]
             if rss > self.peak.get(top, 0):
                 self.peak[top] = rss
@@ -160,7 +150,7 @@ class _Phases:
         self.wall[label] += time.perf_counter() - t[0]
         self.cpu[label] += time.thread_time() - t[1]
         self.stack.pop()
-        self.rss_after[label] = _status_kib("VmRSS") or 0
+        self.rss_after[label] = C.status_kib("VmRSS") or 0
 
     def wrap(self, owner: Any, name: str, label: str | Callable[..., str], *, generator: bool = False) -> None:
         fn = getattr(owner, name)

@@ -50,19 +50,8 @@ WARMUP_S = 2.0
 
 
 # -- in the child processes -------------------------------------------------------------------
-def _rss_kib(field: str) -> int | None:
-    """A ``/proc/self/status`` memory field in KiB (``VmRSS``, ``VmHWM``), or None off Linux."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith(field + ":"):
-                return int(line.split()[1])
-    except OSError:
-        pass
-    return None
-
-
 def _peak_kib() -> int:
-    hwm = _rss_kib("VmHWM")
+    hwm = C.status_kib("VmHWM")
     return hwm if hwm is not None else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 
 
@@ -71,7 +60,7 @@ def child_write(root: Path, duration_s: float, seed: int, repeat: int) -> dict[s
     warm = root.with_name(root.name + "-warmup")
     C.write_dataset(warm, WARMUP_S, seed)
     shutil.rmtree(warm)
-    base = _rss_kib("VmRSS") or 0
+    base = C.status_kib("VmRSS") or 0
     runs = []
     for i in range(repeat):
         target = root if i == repeat - 1 else root.with_name(f"{root.name}-run{i}")
@@ -91,7 +80,7 @@ def child_validate(root: Path, repeat: int) -> dict[str, Any]:
     C.write_dataset(warm, WARMUP_S)
     validate_dataset(warm)
     shutil.rmtree(warm)
-    base = _rss_kib("VmRSS") or 0
+    base = C.status_kib("VmRSS") or 0
     runs = []
     for _ in range(repeat):
         w0, c0 = time.perf_counter(), time.process_time()

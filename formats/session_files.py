@@ -29,6 +29,7 @@ from gazelog.formats.mcap_io import (
     write_video_mcap,
 )
 from gazelog.formats.parquet_io import TABLE_FILE, build_table, table_dir, write_table
+from gazelog.timebase import frame_samples
 
 #: Gaze below this confidence is not drawn in the video overlay (Pupil Player's default threshold).
 OVERLAY_MIN_CONFIDENCE = 0.6
@@ -204,11 +205,9 @@ def gaze_pixels(frames: StreamData, gaze: StreamData) -> list[tuple[float, float
     ft, gt = frames.t_ns, gaze.t_ns
     if len(gt) == 0:
         return [None] * len(ft)
-    j = np.clip(np.searchsorted(gt, ft), 0, len(gt) - 1)
-    before = np.clip(j - 1, 0, None)
-    j = np.where(np.abs(gt[before] - ft) <= np.abs(gt[j] - ft), before, j)
-    period = int(np.median(np.diff(ft))) if len(ft) > 1 else 1 << 62
+    nearest = frame_samples(ft, gt)
+    j = np.maximum(nearest, 0)
     w, h = frames.columns["width_px"], frames.columns["height_px"]
     nx, ny, conf = gaze.columns["norm_x"][j], gaze.columns["norm_y"][j], gaze.columns["confidence"][j]
-    ok = (np.abs(gt[j] - ft) <= period) & np.isfinite(nx) & np.isfinite(ny) & (conf >= OVERLAY_MIN_CONFIDENCE)
+    ok = (nearest >= 0) & np.isfinite(nx) & np.isfinite(ny) & (conf >= OVERLAY_MIN_CONFIDENCE)
     return [(float(nx[i] * w[i]), float((1.0 - ny[i]) * h[i])) if ok[i] else None for i in range(len(ft))]

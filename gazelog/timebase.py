@@ -108,6 +108,26 @@ def check_times(t_ns: npt.ArrayLike, where: str, *, strict: bool = True) -> IntA
     return arr
 
 
+def nearest_index(sorted_t_ns: IntArray, t_ns: IntArray) -> IntArray:
+    """For each of ``t_ns`` the index of the nearest time in ``sorted_t_ns`` (non-empty, sorted;
+    the earlier one on a tie)."""
+    j = np.clip(np.searchsorted(sorted_t_ns, t_ns), 0, len(sorted_t_ns) - 1)
+    before = np.clip(j - 1, 0, None)
+    out: IntArray = np.where(np.abs(sorted_t_ns[before] - t_ns) <= np.abs(sorted_t_ns[j] - t_ns), before, j)
+    return out
+
+
+def frame_samples(frame_t_ns: IntArray, sample_t_ns: IntArray) -> IntArray:
+    """For each video frame the nearest sample, if it is within one frame period (the frames'
+    median interval), else -1: the sample gazelog's video overlay draws on the frame."""
+    if len(sample_t_ns) == 0:
+        return np.full(len(frame_t_ns), -1, dtype=np.int64)
+    j = nearest_index(sample_t_ns, frame_t_ns)
+    period = int(np.median(np.diff(frame_t_ns))) if len(frame_t_ns) > 1 else 1 << 62
+    out: IntArray = np.where(np.abs(sample_t_ns[j] - frame_t_ns) <= period, j, -1).astype(np.int64)
+    return out
+
+
 def ns_to_iso(t_ns: int) -> str:
     """ISO-8601 UTC text of a Unix-epoch nanosecond time, with nanosecond digits."""
     sec, ns = divmod(int(t_ns), NS_PER_S)

@@ -25,6 +25,7 @@ from gazelog.annotate.store import (
     StreamRef,
     events_stream_id,
     frame_stream_id,
+    next_revision,
     sample_stream_id,
     write_labels,
 )
@@ -70,12 +71,6 @@ def session_scene_model(ds: DatasetReader, info: SessionInfo) -> SceneModel:
 def _gaze_participants(info: SessionInfo) -> list[str]:
     kinds = {StreamKind.GAZE.value, StreamKind.GAZE_RAY.value}
     return [p for p in info.participants if any(s.participant == p and s.kind in kinds for s in info.streams)]
-
-
-def _previous_revision(info: SessionInfo, participant: str) -> int:
-    sid = frame_stream_id(participant, AUTO_SOURCE)
-    st = next((s for s in info.streams if s.id == sid), None)
-    return int(st.metadata.get("revision", 0)) if st is not None else 0
 
 
 def _streams_for(
@@ -210,7 +205,7 @@ def auto_label_session(
     events: list[EventStream] = []
     results = []
     for lab in labelled:
-        revision = _previous_revision(info, lab.participant) + 1
+        revision = next_revision(info, lab.participant, AUTO_SOURCE)
         s, e = _streams_for(info, lab, revision, annotator)
         streams.extend(s)
         events.append(e)

@@ -23,7 +23,7 @@ import pyarrow.parquet as pq
 
 from gazelog.annotate.agreement import ALL_CUES, Agreement, agreement, agreement_from_confusion
 from gazelog.annotate.store import read_labels
-from gazelog.annotate.streams import read_session_streams, read_world_frames
+from gazelog.annotate.streams import read_trials, read_world_frames
 from gazelog.cues import CUE_VALUES
 from gazelog.errors import InvalidDataError, NotFoundError, SourceFormatError
 from gazelog.formats.reader import DatasetReader
@@ -93,7 +93,7 @@ def _trial_windows(
             for who, act, a, b in zip(t["participant"], t["action"], t["start_ns"], t["stop_ns"], strict=True)
             if who == participant and act in actions
         ]
-    trials = read_session_streams(ds, ds.session(session)).trials.get(participant, ())
+    trials = read_trials(ds, ds.session(session)).get(participant, ())
     return [(tr.start_ns, tr.stop_ns) for tr in trials if tr.action in actions]
 
 

@@ -41,6 +41,7 @@ from gazelog.annotate.store import (
     StreamRef,
     check_source_name,
     frame_stream_id,
+    next_revision,
     write_labels,
 )
 from gazelog.annotate.streams import WorldFrames, read_world_frames
@@ -106,8 +107,7 @@ def _stream(
     annotator: str,
 ) -> LabelStream:
     st = info.stream(frames.stream)
-    prev = next((s for s in info.streams if s.id == frame_stream_id(participant, source)), None)
-    revision = int(prev.metadata.get("revision", 0)) + 1 if prev is not None else 1
+    revision = next_revision(info, participant, source)
     ref = StreamRef(st.id, st.clock, st.device)
     return LabelStream(
         frame_stream_id(participant, source), participant, source, kind, annotator, revision, rows, ref, (st.id,)

@@ -37,6 +37,7 @@ from gazelog.annotate.scene import PlacedTarget, SessionScene
 from gazelog.annotate.scene_file import ShapeKind, TargetRole
 from gazelog.annotate.streams import GazeRays, PoseTrack, TrialSpan, WorldFrames
 from gazelog.cues import GazeCue
+from gazelog.timebase import frame_samples, nearest_index
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -324,15 +325,6 @@ def label_participant(
 
 def _frames(frame_t: IntArray, sample_t: IntArray) -> tuple[IntArray, IntArray]:
     """For each frame the nearest sample within one frame period (-1 if none); for each sample its nearest frame."""
-    nf, ns = len(frame_t), len(sample_t)
-    if ns == 0 or nf == 0:
-        return np.full(nf, -1, dtype=np.int64), np.zeros(ns, dtype=np.int64)
-    j = np.clip(np.searchsorted(sample_t, frame_t), 0, ns - 1)
-    before = np.clip(j - 1, 0, None)
-    j = np.where(np.abs(sample_t[before] - frame_t) <= np.abs(sample_t[j] - frame_t), before, j)
-    period = int(np.median(np.diff(frame_t))) if nf > 1 else 1 << 62
-    nearest = np.where(np.abs(sample_t[j] - frame_t) <= period, j, -1).astype(np.int64)
-    i = np.clip(np.searchsorted(frame_t, sample_t), 0, nf - 1)
-    prev = np.clip(i - 1, 0, None)
-    i = np.where(np.abs(frame_t[prev] - sample_t) <= np.abs(frame_t[i] - sample_t), prev, i)
-    return nearest, i.astype(np.int64)
+    if len(frame_t) == 0:
+        return np.full(0, -1, dtype=np.int64), np.zeros(len(sample_t), dtype=np.int64)
+    return frame_samples(frame_t, sample_t), nearest_index(frame_t, sample_t).astype(np.int64)

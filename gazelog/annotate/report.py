@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from collections.abc import Mapping
@@ -56,8 +57,6 @@ def write_label_report(comparisons: Mapping[str, Comparison], folder: Path) -> l
 
 
 def _csv(rows: list[list[str]]) -> str:
-    import io
-
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerows(rows)
     return buf.getvalue()

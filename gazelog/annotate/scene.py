@@ -138,7 +138,7 @@ def build_scene(model: SceneModel, data: SessionStreams) -> SessionScene:
     notes: list[str] = []
     targets: list[PlacedTarget] = []
     carries: list[tuple[str, Carry]] = []
-    hands: dict[str, PoseTrack] = {}
+    hands: dict[str, PlacedTarget] = {}
     for pt in model.participant_targets:
         tol = pt.tolerance_deg or model.tolerance_deg
         for p in data.participants:
@@ -150,9 +150,9 @@ def build_scene(model: SceneModel, data: SessionStreams) -> SessionScene:
             spec = _Spec(f"{p}_{pt.name}", pt.role, p, pt.shape, tol)
             targets.append(_on_body(spec, pose, pt.offset_m, pt.rotation_xyzw))
             if pt.name == model.carry.hand:
-                hands[p] = pose
+                hands[p] = targets[-1]
     grid = _carry_grid(data)
-    hand_tracks = [HandTrack(p, _hand_point(model, hands[p], grid)) for p in data.participants if p in hands]
+    hand_tracks = [HandTrack(p, hands[p].at(grid)[0]) for p in data.participants if p in hands and grid is not None]
     for st in model.targets:
         seat = model.seats.index(st.seat)
         if seat >= len(data.participants):
@@ -189,13 +189,6 @@ def _carry_grid(data: SessionStreams) -> IntArray | None:
     n = int((data.stop_ns - data.start_ns) / step) + 1
     out: IntArray = data.start_ns + np.rint(np.arange(n) * step).astype(np.int64)
     return out
-
-
-def _hand_point(model: SceneModel, pose: PoseTrack, grid: IntArray | None) -> FloatArray:
-    pt = next(t for t in model.participant_targets if t.name == model.carry.hand)
-    placed = _on_body(_Spec("hand", pt.role, "", pt.shape, 0.0), pose, pt.offset_m, pt.rotation_xyzw)
-    c, _ = placed.at(grid if grid is not None else np.zeros(0, np.int64))
-    return c
 
 
 def _carried(

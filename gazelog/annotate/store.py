@@ -30,6 +30,7 @@ import pandas as pd
 
 from gazelog.errors import InvalidDataError, NotFoundError
 from gazelog.formats.kinds import StreamKind
+from gazelog.formats.manifest import SessionInfo
 from gazelog.formats.reader import DatasetReader
 from gazelog.formats.writer import DatasetWriter
 
@@ -59,6 +60,13 @@ def check_source_name(name: str) -> str:
 
 def frame_stream_id(participant: str, source: str) -> str:
     return f"{participant}/labels/{source}"
+
+
+def next_revision(info: SessionInfo, participant: str, source: str) -> int:
+    """The revision the next write of ``source``'s labels of ``participant`` gets: one more than the stored."""
+    sid = frame_stream_id(participant, source)
+    st = next((s for s in info.streams if s.id == sid), None)
+    return int(st.metadata.get("revision", 0)) + 1 if st is not None else 1
 
 
 def sample_stream_id(participant: str, source: str) -> str:

@@ -89,6 +89,12 @@ def read_session_streams(ds: DatasetReader, info: SessionInfo) -> SessionStreams
             m = arr == sid
             if m.any():
                 poses[sid] = PoseTrack(t[m], pos[m], q[m])
+    trials = read_trials(ds, info)
+    return SessionStreams(info.id, info.participants, info.start_ns, info.stop_ns, poses, trials)
+
+
+def read_trials(ds: DatasetReader, info: SessionInfo) -> dict[str, tuple[TrialSpan, ...]]:
+    """Each participant's trials (their ``trial`` stream), in time order."""
     trials: dict[str, tuple[TrialSpan, ...]] = {}
     tids = [s for s in info.streams if s.kind == StreamKind.TRIAL.value and s.participant is not None]
     if tids:
@@ -110,7 +116,7 @@ def read_session_streams(ds: DatasetReader, info: SessionInfo) -> SessionStreams
             ]
             assert s.participant is not None
             trials[s.participant] = tuple(sorted(spans, key=lambda sp: sp.start_ns))
-    return SessionStreams(info.id, info.participants, info.start_ns, info.stop_ns, poses, trials)
+    return trials
 
 
 def read_gaze_rays(ds: DatasetReader, info: SessionInfo, participant: str) -> GazeRays:
