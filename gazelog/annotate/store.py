@@ -220,7 +220,7 @@ def read_labels(
         if s not in known:
             raise NotFoundError("label source", s, available=list(known))
     chosen = [
-        st
+        (info.id, st)
         for info in ds.sessions
         if sessions is None or info.id in sessions
         for st in info.streams
@@ -231,15 +231,21 @@ def read_labels(
     cols = ["session", "participant", "source", "kind", "frame_index", "t_ns", "cue", "annotator", "revision"]
     if not chosen:
         return pd.DataFrame(columns=[*cols, "score", "angle_deg"])
-    table = ds.table(StreamKind.LABEL, streams=[st.id for st in chosen], columns=["t", "stream", "session", *_COLUMNS])
-    table = table[table["stream"].astype(str).isin({st.id for st in chosen})]
-    kind_of = {st.id: st.metadata.get("label_kind", LabelKind.MANUAL.value) for st in chosen}
+    table = ds.table(
+        StreamKind.LABEL,
+        sessions=sessions,
+        streams=sorted({st.id for _, st in chosen}),
+        columns=["t", "stream", "session", *_COLUMNS],
+    )
+    kind_of = {(sid, st.id): _kind(sid, st.id, st.metadata.get("label_kind")).value for sid, st in chosen}
+    session = table["session"].astype(str).to_numpy()
+    stream = table["stream"].astype(str).to_numpy()
     out = pd.DataFrame(
         {
-            "session": table["session"].astype(str).to_numpy(),
-            "participant": [s.split("/", 1)[0] for s in table["stream"].astype(str)],
-            "source": [s.rsplit("/", 1)[1] for s in table["stream"].astype(str)],
-            "kind": [kind_of[s] for s in table["stream"].astype(str)],
+            "session": session,
+            "participant": [x.split("/", 1)[0] for x in stream],
+            "source": [x.rsplit("/", 1)[1] for x in stream],
+            "kind": [kind_of[(a, b)] for a, b in zip(session, stream, strict=True)],
             "frame_index": table["frame_index"].to_numpy(np.int64),
             "t_ns": table["t"].astype("int64").to_numpy(),
             "cue": table["cue"].astype(str).to_numpy(),
