@@ -260,3 +260,18 @@ def test_the_gaze_offset_found_is_the_trackers_calibration_error(labelled: Path,
         # The fit also takes in the sync's mount error and where on the targets people look.
         true_deg = scene["participants"][p]["calibration_error_deg"]
         assert meta[p]["gaze_offset_deg"] == pytest.approx(true_deg, abs=0.5)
+
+
+def test_read_labels_of_chosen_sessions_only(dataset_copy: Path, tmp_path: Path) -> None:
+    """Two sessions with the same label stream ids: the sessions filter keeps them apart."""
+    csv = tmp_path / "carol.csv"
+    csv.write_text(
+        "session,participant,start_frame,stop_frame,cue\ns01,p1,0,4,face\nh01,p1,1,3,cup\n", encoding="utf-8"
+    )
+    assert main(["label", "import", str(dataset_copy), str(csv), "--source", "carol"]) == 0
+    with DatasetReader(dataset_copy) as ds:
+        both = read_labels(ds, sources=["carol"])
+        s01 = read_labels(ds, sources=["carol"], sessions=["s01"])
+    assert sorted(both.groupby("session").size().items()) == [("h01", 2), ("s01", 4)]
+    assert set(s01["session"]) == {"s01"}
+    assert s01["cue"].eq("face").all()

@@ -132,9 +132,10 @@ def import_labels(
         sessions = [s.id for s in ds.sessions]
         if path.is_dir() and not (path / "annotation.pldata").is_file():
             return _import_truth(root, ds, path, source, session)
-        sid = _one("session", session, sessions, "--session: the session the labels belong to")
-        info = ds.session(sid)
         if path.is_dir() or _is_player_csv(path):
+            # A Pupil file says neither whose nor which session it is.
+            sid = _one("session", session, sessions, "--session: the session the labels belong to")
+            info = ds.session(sid)
             pid = _one("participant", participant, list(info.participants), "--participant: whose recording it is")
             frames = read_world_frames(ds, info, pid)
             if not np.array_equal(frames.frame_index, np.arange(len(frames.frame_index))):
