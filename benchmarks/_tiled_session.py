@@ -516,6 +516,11 @@ def tile_study(src_root: Path, dst_root: Path, seconds: float) -> TiledStudy:
     new_study = {**study, "sessions": [new_session]}
     new_study["study"] = {k2: v for k2, v in study["study"].items() if k2 != "truth"}
     new_study["study"]["id"] = f"{study['study']['id']}-tiled-{seconds:g}s"
+    if "scene" in study["study"]:
+        # The setup is the same in every tile: the scene file goes along.
+        scene = dst_root / study["study"]["scene"]
+        scene.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src_root / study["study"]["scene"], scene)
     (dst_root / "study.toml").write_text(tomli_w.dumps(new_study))
     total = sum(f.stat().st_size for f in dst_root.rglob("*") if f.is_file())
     return TiledStudy(
