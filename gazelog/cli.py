@@ -62,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     from gazelog.cli_label import add_parsers as add_label_parsers
 
     add_label_parsers(sub)
+    from gazelog.cli_analyze import add_parsers as add_analyze_parsers
+
+    add_analyze_parsers(sub)
 
     d = sub.add_parser("demo", help="the main job: simulate, write, validate and summarise a study")
     d.add_argument("--out", type=Path, default=Path("gazelog-demo"), help="output folder (default: ./gazelog-demo)")
@@ -121,6 +124,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from gazelog.cli_label import run_label
 
             return run_label(args, out, _Bar(err))
+        if args.command == "analyze":
+            from gazelog.cli_analyze import run_analyze
+
+            return run_analyze(args, out, _Bar(err))
     except GazelogError as exc:
         # soft_wrap: one line per error, never a file path broken at the console width.
         err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
@@ -360,6 +367,19 @@ def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
             highlight=False,
             soft_wrap=True,
         )
+    a = result.handover_analysis
+    if a is not None:
+        from gazelog.cli_analyze import findings_line
+
+        out.print(
+            f"handover analysis ({int((a.segments['action'] == 'handover').sum())} handovers): "
+            f"{findings_line(a)} (summary, tables and figures in {a.out})",
+            markup=False,
+            highlight=False,
+            soft_wrap=True,
+        )
+    if result.report is not None:
+        out.print(f"report: {result.report}", markup=False, highlight=False, soft_wrap=True)
     out.print(f"dataset written to {result.dataset}", markup=False, highlight=False)
     if result.haptic_dataset is not None:
         out.print(f"haptic dataset written to {result.haptic_dataset}", markup=False, highlight=False)

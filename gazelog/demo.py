@@ -6,7 +6,11 @@ Stages (later capabilities add theirs): simulate both studies in the devices' ow
 world-video frame of the handover dataset with its gaze cue automatically, import the
 simulator's true cues as a second label source and score one against the other
 (``labels/``); validate the datasets; evaluate the synchronisation against the truth and write
-its report and figure (``sync/``). With ``simulate=False`` it writes the synthetic two-person
+its report and figure (``sync/``); analyse the handover study as paper 000 does
+(``analysis/handover/``); and write ``report.html`` with every figure and table, the papers'
+numbers beside ours. At ``scale="paper"`` the datasets are converted without the world-video
+images (``--video none``: the labels and analyses need the frames' times, not their pixels),
+which keeps the run within 15 minutes on 2 cores. With ``simulate=False`` it writes the synthetic two-person
 sessions of :mod:`gazelog.synthetic` into ``dataset`` instead (a quick check of the format layer).
 """
 
@@ -14,10 +18,14 @@ from __future__ import annotations
 
 import json
 import shutil
-from dataclasses import dataclass
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gazelog.analysis.handover import HandoverAnalysis
 from gazelog.annotate.compare import Comparison
 from gazelog.converters.study import SessionOutcome, convert_study
 from gazelog.errors import ConversionError, UsageError
@@ -52,6 +60,11 @@ class DemoResult:
     sync_figure: Path | None = None
     #: ``label agreement`` of the automatic labels against the truth: ``all`` frames and ``handover`` frames.
     labels: LabelStage | None = None
+    #: ``gazelog analyze handover`` of the handover dataset with the automatic labels.
+    handover_analysis: HandoverAnalysis | None = None
+    report: Path | None = None
+    #: Wall-clock seconds per stage, in the order they ran.
+    timings: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -82,16 +95,35 @@ def run_demo(
         dataset = out / "dataset"
         _write_synthetic(dataset, sessions=sessions, duration_s=duration_s, seed=seed, progress=progress)
         return DemoResult(out=out, dataset=dataset, validation=_validate(dataset, progress))
-    handover = simulate_handover(out / "raw" / "handover", scale=scale, seed=seed, progress=progress)
-    haptic = simulate_haptic(out / "raw" / "haptic", scale=scale, seed=seed, progress=progress)
+    timings: dict[str, float] = {}
+
+    @contextmanager
+    def timed(stage: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        yield
+        timings[stage] = time.perf_counter() - t0
+
+    video = "jpeg" if scale == "small" else "none"
+    with timed("simulate handover study"):
+        handover = simulate_handover(out / "raw" / "handover", scale=scale, seed=seed, progress=progress)
+    with timed("simulate haptic study"):
+        haptic = simulate_haptic(out / "raw" / "haptic", scale=scale, seed=seed, progress=progress)
     dataset, haptic_dataset = out / "dataset", out / "haptic-dataset"
-    _convert(handover.out / "study.toml", dataset, progress)
-    _convert(haptic.out / "study.toml", haptic_dataset, progress)
-    labels = _label_stage(dataset, handover.out / "truth", out / "labels", progress)
-    validation = _validate(dataset, progress)
-    haptic_validation = _validate(haptic_dataset, progress)
-    evaluation, figure = _sync_stage(dataset, handover.out / "truth", out / "sync", progress)
-    return DemoResult(
+    with timed("convert handover study"):
+        _convert(handover.out / "study.toml", dataset, progress, video)
+    with timed("convert haptic study"):
+        _convert(haptic.out / "study.toml", haptic_dataset, progress, video)
+    truth = handover.out / "truth"
+    with timed("label and score against the truth"):
+        labels = _label_stage(dataset, truth, out / "labels", progress)
+    with timed("validate"):
+        validation = _validate(dataset, progress)
+        haptic_validation = _validate(haptic_dataset, progress)
+    with timed("sync report"):
+        evaluation, figure = _sync_stage(dataset, truth, out / "sync", progress)
+    with timed("analyse handovers"):
+        analysis = _analysis_stage(dataset, truth, out / "analysis" / "handover", progress)
+    result = DemoResult(
         out=out,
         dataset=dataset,
         validation=validation,
@@ -102,11 +134,33 @@ def run_demo(
         sync_evaluation=evaluation,
         sync_figure=figure,
         labels=labels,
+        handover_analysis=analysis,
+        timings=timings,
     )
+    return _with_report(result, scale, seed, progress)
 
 
-def _convert(study: Path, dataset: Path, progress: Progress) -> list[SessionOutcome]:
-    outcomes = convert_study(study, dataset, progress=progress)
+def _analysis_stage(dataset: Path, truth: Path, folder: Path, progress: Progress) -> HandoverAnalysis:
+    from gazelog.analysis.handover import analyze_handover
+
+    return analyze_handover(dataset, folder, labels="auto", truth=truth, progress=progress)
+
+
+def _with_report(result: DemoResult, scale: str, seed: int, progress: Progress) -> DemoResult:
+    from dataclasses import replace
+
+    from gazelog.analysis.handover_report import handover_section
+    from gazelog.demo_report import write_demo_report
+
+    progress("report", 0, 1)
+    extra = (handover_section(result.handover_analysis),) if result.handover_analysis is not None else ()
+    report = write_demo_report(result, scale=scale, seed=seed, extra=extra)
+    progress("report", 1, 1)
+    return replace(result, report=report)
+
+
+def _convert(study: Path, dataset: Path, progress: Progress, video: str = "jpeg") -> list[SessionOutcome]:
+    outcomes = convert_study(study, dataset, progress=progress, video=video)
     failed = [o for o in outcomes if o.status == "failed"]
     if failed:
         raise ConversionError(study, session=failed[0].session_id, detail=failed[0].error)

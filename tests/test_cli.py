@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from conftest import DemoRun, FixtureDataset, read_manifest, write_manifest
 
@@ -162,6 +164,22 @@ def test_demo_converts_both_studies_and_refuses_to_overwrite(
     assert (out / "labels" / "handover_confusion.png").stat().st_size > 10_000
     assert "automatic labels vs truth (handover frames): kappa" in printed
     assert {s.id.rsplit("/", 1)[-1] for s in ds.session("pair1_rep1").streams if s.kind == "label"} == {"auto", "truth"}
+    # The handover analysis and the report: every figure embedded, nothing fetched from a network.
+    assert "handover analysis (3 handovers): 0 of 0 decided findings of paper 000 hold" in printed
+    assert f"report: {out / 'report.html'}" in printed
+    analysis = out / "analysis" / "handover"
+    assert (analysis / "summary.md").is_file()
+    assert len(pd.read_csv(analysis / "segments.csv")) == 10
+    report = (out / "report.html").read_text(encoding="utf-8")
+    for title in ("Overview", "Automatic gaze-cue labels against the truth", "Table I", "Fig. 3", "Fig. 4",
+                  "Statistics (Section II-C) with the paper", "Clock synchronisation"):  # fmt: skip
+        assert title in report
+    images = re.findall(r'<img[^>]*src="([^"]+)"', report)
+    assert len(images) >= 7
+    assert all(src.startswith("data:image/png;base64,") for src in images)
+    links = re.findall(r'(?:href|src)="([^"#]+)"', report)
+    assert not [u for u in links if u.startswith(("http:", "https:", "//"))]
+    assert all((out / u).is_file() for u in links if not u.startswith("data:"))
     before = (dataset / "gazelog.json").read_bytes()
 
     code = main(["demo", "--out", str(out)])

@@ -1,0 +1,61 @@
+"""The ``gazelog analyze …`` commands (a thin layer over :mod:`gazelog.analysis`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+
+def add_parsers(sub: Any) -> None:
+    an = sub.add_parser("analyze", help="the offline analyses of the two studies")
+    asub = an.add_subparsers(dest="analysis", required=True, metavar="ANALYSIS")
+    h = asub.add_parser("handover", help="paper 000: gaze cues during handovers (Table I, Figs. 2-4, statistics)")
+    h.add_argument("dataset", type=Path)
+    h.add_argument("--out", type=Path, required=True, help="output folder (absent or empty)")
+    h.add_argument(
+        "--labels",
+        default="auto",
+        help="label source: auto, truth, an annotator's name, or 'effective' (manual > imported > auto)",
+    )
+    h.add_argument("--truth", type=Path, help="a simulated study's truth folder: also score the segmentation")
+    h.add_argument("--session", action="append", default=[], help="only this session (repeatable)")
+    h.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
+
+
+def findings_line(result: Any) -> str:
+    """``"7 of 10 of paper 000's findings hold"``, saying how many the data could not decide."""
+    decided = [f for f in result.findings if f.holds is not None]
+    text = f"{sum(1 for f in decided if f.holds)} of {len(decided)} decided findings of paper 000 hold"
+    undecided = len(result.findings) - len(decided)
+    return text + (f" ({undecided} undecided: too few handovers)" if undecided else "")
+
+
+def run_analyze(args: argparse.Namespace, out: Console, bar: Any) -> int:
+    from gazelog.analysis.handover import analyze_handover
+
+    with bar.bar:
+        result = analyze_handover(
+            args.dataset,
+            args.out,
+            labels=args.labels,
+            truth=args.truth,
+            sessions=args.session or None,
+            overwrite=args.overwrite,
+            progress=bar,
+        )
+    seg = result.segments
+    n = int((seg["action"] == "handover").sum()) if len(seg) else 0
+    out.print(
+        f"{n} handovers, {len(seg)} segments analysed with the {args.labels!r} labels; {findings_line(result)}",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
+    for f in result.findings:
+        mark = {True: "holds", False: "does not hold", None: "n/a"}[f.holds]
+        out.print(f"  {mark}: {f.statement} ({f.detail})", markup=False, highlight=False, soft_wrap=True)
+    out.print(f"summary, tables and figures in {result.out}", markup=False, highlight=False, soft_wrap=True)
+    return 0
