@@ -58,6 +58,14 @@ def _fig2(a: HandoverAnalysis) -> pd.DataFrame:
     return out
 
 
+def _per_action(a: HandoverAnalysis) -> pd.DataFrame:
+    wide = a.actions.pivot(index="fixation", columns="action", values="pooled_pct")
+    order = list(dict.fromkeys(a.actions["fixation"]))
+    cols = [c for c in ("handover", "pick_and_place", "reception") if c in wide.columns]
+    out: pd.DataFrame = wide.reindex(order)[cols].reset_index()
+    return out
+
+
 def _pm(mean: float, std: float, fmt: str) -> str:
     """``mean ± std``; the mean alone for one handover (no std), a dash for none."""
     if not math.isfinite(mean):
@@ -120,6 +128,16 @@ def handover_section(a: HandoverAnalysis) -> Section:
             csv=a.files["table_i"],
         ),
         Figure("Table I per handover", f["table_i"][0], f["table_i"][1]),
+        Table(
+            "Cue shares per action (pooled %)",
+            _per_action(a),
+            caption="Table I's measure for each kind of segment: the giver's handover, pick-and-place, the "
+            "reception (segments: "
+            + ", ".join(f"{k} {int(v)}" for k, v in a.actions.drop_duplicates("action")[["action", "segments"]].values)
+            + ").",
+            formats={c: "{:.1f}" for c in ("handover", "pick_and_place", "reception")},
+            csv=a.files["actions"],
+        ),
         Table(
             "Fig. 2: cue shares and durations per condition",
             _fig2(a),

@@ -6,7 +6,8 @@ the same way. A segment here is built from three things a gazelog dataset holds:
 
 * **the window** of a manipulation: the participant's trial (``<p>/trials``, from the
   experimenter's hotkeys, which are pressed a little late); without trials, the carries the
-  labeller read off the wrists' motion (``scene/carries``: who held which cup when);
+  labeller read off the wrists' motion (``scene/carries``: who held which cup when), the
+  condition then from the scene model's cups (their ``condition``);
 * **the end**: when the hand that held the cup last leaves it: the giver's hand withdrawing
   after the receiver took the cup (handover), the hand leaving the cup it put down
   (pick-and-place, reception). The carries say when the cup changed hands or was put down;
@@ -31,6 +32,7 @@ from enum import StrEnum
 import numpy as np
 import numpy.typing as npt
 
+from gazelog.annotate.scene_file import SCENE_ATTACHMENT, SceneModel
 from gazelog.annotate.store import CARRIES_STREAM
 from gazelog.annotate.streams import PoseTrack, TrialSpan, read_session_streams, read_trials
 from gazelog.cues import GazeCue
@@ -253,6 +255,8 @@ def segment_trials(
     carries: Sequence[CarryEvent],
     frames: Mapping[str, FrameCues],
     hands: Mapping[str, PoseTrack] | None = None,
+    *,
+    conditions: Mapping[str, str] | None = None,
 ) -> list[Segment]:
     """One segment per trial of a known action whose participant has labelled frames."""
     out = []
@@ -275,7 +279,16 @@ def segment_trials(
                 stop, stop_from = tr.stop_ns, Bound.TRIAL
             out.append(
                 Segment(
-                    session, who, action, tr.condition, tr.object_name, tr.trial_id, start, stop, start_from, stop_from
+                    session,
+                    who,
+                    action,
+                    tr.condition or (conditions or {}).get(tr.object_name, ""),
+                    tr.object_name,
+                    tr.trial_id,
+                    start,
+                    stop,
+                    start_from,
+                    stop_from,
                 )
             )
     return out
@@ -286,10 +299,13 @@ def segment_carries(
     carries: Sequence[CarryEvent],
     frames: Mapping[str, FrameCues],
     hands: Mapping[str, PoseTrack] | None = None,
+    *,
+    conditions: Mapping[str, str] | None = None,
 ) -> list[Segment]:
     """Segments from the carries alone (a session without trials): a stint that ends with the
     cup in another hand is a handover by its carrier and a reception by the next; a stint that
-    starts from a table and ends with a put-down is a pick-and-place."""
+    starts from a table and ends with a put-down is a pick-and-place. A cup's condition comes
+    from ``conditions`` (the scene model's cups, by name), else it is ``""``."""
     out = []
     by_cup: dict[str, list[CarryEvent]] = {}
     for c in carries:
@@ -315,7 +331,18 @@ def segment_carries(
                     start, start_from = c.start_ns, Bound.CARRY
                 trial_id = f"{session}-{cup}-{k + 1}"
                 out.append(
-                    Segment(session, c.participant, action, "", cup, trial_id, start, stop, start_from, stop_from)
+                    Segment(
+                        session,
+                        c.participant,
+                        action,
+                        (conditions or {}).get(cup, ""),
+                        cup,
+                        trial_id,
+                        start,
+                        stop,
+                        start_from,
+                        stop_from,
+                    )
                 )
     return sorted(out, key=lambda s: (s.participant, s.start_ns))
 
@@ -328,7 +355,17 @@ def segment_session(
     if poses is None:
         poses = read_session_streams(ds, info).poses
     hands = hand_tracks(poses, info.participants)
+    conditions = scene_conditions(ds, info)
     trials = read_trials(ds, info)
     if any(trials.values()):
-        return segment_trials(info.id, trials, carries, frames, hands)
-    return segment_carries(info.id, carries, frames, hands)
+        return segment_trials(info.id, trials, carries, frames, hands, conditions=conditions)
+    return segment_carries(info.id, carries, frames, hands, conditions=conditions)
+
+
+def scene_conditions(ds: DatasetReader, info: SessionInfo) -> dict[str, str]:
+    """Each object's condition from the scene model stored with the session (none: empty)."""
+    data = ds.attachments(info.id).get(SCENE_ATTACHMENT)
+    if data is None:
+        return {}
+    model = SceneModel.from_json(data, where=f"{ds.root}: session {info.id!r} attachment {SCENE_ATTACHMENT}")
+    return {t.name: t.condition for t in model.targets if t.condition}

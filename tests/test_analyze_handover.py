@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import re
 import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -151,7 +152,8 @@ def test_sessions_without_trials_are_segmented_from_the_carries(demo_run: DemoRu
     result = analyze_handover(dataset, tmp_path / "out", labels="truth")
     segs = result.segments
     assert segs["action"].value_counts().to_dict() == {"pick_and_place": 4, "handover": 3, "reception": 3}
-    assert set(segs["condition"]) == {""}  # no trial names the fill level
+    # No trial names the fill level: the scene model's cups do.
+    assert sorted(segs.loc[segs["action"] == "handover", "condition"]) == ["empty", "full", "half"]
     with_trials = analyze_handover(demo_run.out / "dataset", tmp_path / "out2", labels="truth").segments
     a = segs.sort_values(["participant", "start_ns"])["start_ns"].to_numpy()
     b = with_trials.sort_values(["participant", "start_ns"])["start_ns"].to_numpy()
@@ -163,3 +165,26 @@ def test_a_dataset_without_labels_is_a_clear_error(sim_handover_dataset: Path, t
     with pytest.raises(NotFoundError, match="label source 'auto'"):
         analyze_handover(sim_handover_dataset, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_the_demo_report_renders_in_a_browser_with_no_network(demo_run: DemoRun, tmp_path: Path) -> None:
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("chromium not installed")
+    command = [
+        browser,
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        # Every host name fails to resolve: a page that needed the network would lose parts.
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--dump-dom",
+        (demo_run.out / "report.html").resolve().as_uri(),
+    ]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 0, result.stderr[-2000:]
+    dom = result.stdout
+    for title in ("gazelog demo", "Handover gaze analysis (paper 000, Section II)", "Table I", "Fig. 4"):
+        assert title in dom
+    assert dom.count("data:image/png;base64,") >= 7

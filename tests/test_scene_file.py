@@ -63,6 +63,9 @@ def test_simulated_scene_round_trips(tmp_path: Path) -> None:
     cups = [t for t in scene.targets if t.role is TargetRole.CUP]
     assert len(cups) == 6
     assert all(t.carried and t.shape.kind is ShapeKind.BOX for t in cups)
+    # Each cup says which condition it stands for, so the carries alone give the condition.
+    assert sorted({t.condition for t in cups}) == ["empty", "full", "half"]
+    assert all(t.condition is None for t in scene.targets if t.role is not TargetRole.CUP)
     # A cup stands on the table: its centre half its height above the table top.
     assert cups[0].position_m[2] == pytest.approx(0.75 + 0.05)
     with pytest.raises(UsageError, match="exists"):
@@ -88,6 +91,7 @@ def test_defaults(tmp_path: Path) -> None:
         (('role = "cup"', 'role = "face"'), "targets[0].role", "'face'"),
         (('body = "head"', 'body = "object"'), "participant_targets[0].body", "'object'"),
         (("carried = true", 'carried = true\nstream = "motive/cup"'), "targets[0].carried", "true together"),
+        (("carried = true", "carried = true\ncondition = 3"), "targets[0].condition", "a string"),
         (('name = "hand"', 'name = "palm"'), "carry.hand", "'hand'"),
         (("version = 1", "version = 2"), "version", "2"),
         (("position_m = [-0.3, -0.2, 0.8]", "positon_m = [-0.3, -0.2, 0.8]"), "targets[0].positon_m", "unknown key"),

@@ -102,6 +102,9 @@ class SeatTarget:
     stream: str | None = None
     carried: bool = False
     tolerance_deg: float | None = None
+    #: The study condition a cup stands for (``empty``, ``half``, ``full`` in paper 000), so that
+    #: manipulations found from the carries alone (no trials) still know it.
+    condition: str | None = None
 
 
 @dataclass(frozen=True)
@@ -168,6 +171,7 @@ class SceneModel:
                 stream=t.stream,
                 carried=t.carried or None,
                 tolerance_deg=t.tolerance_deg,
+                condition=t.condition,
             )
             for t in self.targets
         ]
@@ -354,6 +358,7 @@ class _SceneReader(KeyPathReader):
             "stream",
             "carried",
             "tolerance_deg",
+            "condition",
         )
         tbl = self.table(value, path, allowed, ("name", "role", "seat", "shape", "position_m"))
         role = self.choice(tbl, path, "role", TargetRole)
@@ -385,6 +390,7 @@ class _SceneReader(KeyPathReader):
             stream,
             carried,
             self.number(tbl, path, "tolerance_deg", positive=True),
+            self.text(tbl, path, "condition"),
         )
 
 

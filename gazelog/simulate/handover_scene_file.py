@@ -59,7 +59,9 @@ def handover_scene() -> SceneModel:
         side = S.SIDES[who]
         for k, fill in enumerate(S.CUP_FILLS):
             centre = side.slot("start", k) + np.array([0.0, 0.0, S.CUP_HEIGHT_M / 2])
-            targets.append(SeatTarget(S.cup_id(who, fill), TargetRole.CUP, seat, cup, _r(centre), carried=True))
+            targets.append(
+                SeatTarget(S.cup_id(who, fill), TargetRole.CUP, seat, cup, _r(centre), carried=True, condition=fill)
+            )
         p = side.point(S.PUZZLE_FORWARD_M, 0.0, puzzle_h / 2)
         size = (2 * S.PUZZLE_HALF_SIZE_M, 2 * S.PUZZLE_HALF_SIZE_M, puzzle_h)
         targets.append(SeatTarget(f"{seat}_puzzle", TargetRole.PUZZLE, seat, Shape(ShapeKind.BOX, size_m=size), _r(p)))
