@@ -17,7 +17,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from functools import partial
 
 import numpy as np
@@ -29,6 +29,7 @@ from gazelog.analysis.handover_data import HandoverData
 from gazelog.analysis.segments import Action
 from gazelog.cues import GazeCue
 from gazelog.errors import InvalidDataError
+from gazelog.report import markdown_table
 
 CONDITIONS = ("empty", "half", "full")
 #: Fig. 2's cues, Own Hand counted as Cup.
@@ -243,16 +244,15 @@ def statistics(table: pd.DataFrame) -> pd.DataFrame:
 def statistics_markdown(frame: pd.DataFrame) -> str:
     """The statistics as a markdown table, p in the paper's style."""
     cols = ("comparison", "cue", "condition", "test", "statistic", "p", "n", "effect size", "paper")
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    rows = []
     for r in frame.to_dict("records"):
         p = "–" if pd.isna(r["p_value"]) else stats.format_p(float(r["p_value"]))
         stat = "–" if pd.isna(r["statistic"]) else f"{r['statistic']:.4g}"
         eff = "–" if pd.isna(r["effect_size"]) else f"{r['effect_name']} = {r['effect_size']:.3f}"
         paper = _paper_text(r.get("paper_statistic"), r.get("paper_p"))
         test = r["test"] or str(r["method"])
-        cells = (r["comparison"], r["cue"], r["condition"], test, stat, p, r["n"], eff, paper)
-        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
-    return "\n".join(lines) + "\n"
+        rows.append((r["comparison"], r["cue"], r["condition"], test, stat, p, str(r["n"]), eff, paper))
+    return markdown_table(pd.DataFrame(rows, columns=list(cols)))
 
 
 def _paper_text(stat: object, p: object) -> str:
@@ -262,8 +262,3 @@ def _paper_text(stat: object, p: object) -> str:
     if p is not None and not pd.isna(p):
         parts.append(f"p = {stats.format_p(float(p))}")  # type: ignore[arg-type]
     return ", ".join(parts) or "–"
-
-
-def conditions_present(table: pd.DataFrame) -> Sequence[str]:
-    seg = handovers(table)
-    return [c for c in CONDITIONS if not seg.empty and (seg["condition"] == c).any()]

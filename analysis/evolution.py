@@ -12,7 +12,8 @@ with the time the head made half of its turn around that shift (:func:`eye_head_
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -50,8 +51,17 @@ def _merged(cue: npt.NDArray[np.str_]) -> npt.NDArray[np.str_]:
     return out
 
 
-def _handovers(segments: Sequence[SegmentCues], condition: str) -> list[SegmentCues]:
-    return [s for s in segments if s.segment.action is Action.HANDOVER and s.segment.condition == condition]
+def _grid(
+    segments: Sequence[SegmentCues], condition: str, bins: int, values: Callable[[SegmentCues], npt.NDArray[Any]]
+) -> npt.NDArray[Any] | None:
+    """``values`` of each of the condition's handovers at the bin centres (handovers x bins)."""
+    picked = []
+    for sc in segments:
+        if sc.segment.action is Action.HANDOVER and sc.segment.condition == condition:
+            idx = _samples(sc, bins)
+            if idx is not None:
+                picked.append(values(sc)[idx])
+    return np.stack(picked) if picked else None
 
 
 def cue_evolution(segments: Sequence[SegmentCues], bins: int = DEFAULT_BINS) -> pd.DataFrame:
@@ -59,14 +69,9 @@ def cue_evolution(segments: Sequence[SegmentCues], bins: int = DEFAULT_BINS) -> 
     rows = []
     t_pct = (np.arange(bins) + 0.5) / bins * 100.0
     for cond in CONDITIONS:
-        picked = []
-        for sc in _handovers(segments, cond):
-            idx = _samples(sc, bins)
-            if idx is not None:
-                picked.append(_merged(sc.cue)[idx])
-        if not picked:
+        grid = _grid(segments, cond, bins, lambda sc: _merged(sc.cue))
+        if grid is None:
             continue
-        grid = np.stack(picked)  # handovers x bins
         fixated = ~np.isin(grid, list(IGNORED))
         n = fixated.sum(axis=0)
         for c in FIG2_CUES:
@@ -90,14 +95,9 @@ def head_evolution(segments: Sequence[SegmentCues], bins: int = DEFAULT_BINS) ->
     rows = []
     t_pct = (np.arange(bins) + 0.5) / bins * 100.0
     for cond in CONDITIONS:
-        picked = []
-        for sc in _handovers(segments, cond):
-            idx = _samples(sc, bins)
-            if idx is not None:
-                picked.append(sc.head_deg[idx])
-        if not picked:
+        grid = _grid(segments, cond, bins, lambda sc: sc.head_deg)
+        if grid is None:
             continue
-        grid = np.stack(picked)
         ok = np.isfinite(grid)
         n = ok.sum(axis=0)
         filled = np.where(ok, grid, 0.0)

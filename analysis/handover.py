@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow.parquet as pq
 
 from gazelog.analysis import cue_shares as C
 from gazelog.analysis import evolution as E
@@ -27,7 +26,8 @@ from gazelog.analysis import handover_figures as G
 from gazelog.analysis.handover_data import HandoverData, load_handover_data
 from gazelog.analysis.handover_findings import Finding, findings, findings_table
 from gazelog.analysis.segments import Action
-from gazelog.errors import SourceFormatError, UsageError
+from gazelog.annotate.compare import read_truth_trials
+from gazelog.errors import UsageError
 from gazelog.formats.reader import DatasetReader
 from gazelog.parallel import Progress, no_progress
 
@@ -61,10 +61,7 @@ def segmentation_errors(segments: pd.DataFrame, truth_root: Path) -> pd.DataFram
     for r in segments.to_dict("records"):
         sid = str(r["session"])
         if sid not in cache:
-            path = Path(truth_root) / sid / "trials.parquet"
-            if not path.is_file():
-                raise SourceFormatError(path, location="file", found="missing", expected="the simulator's trial truth")
-            cache[sid] = pq.read_table(path).to_pandas()
+            cache[sid] = read_truth_trials(truth_root, sid)
         t = cache[sid]
         m = t[(t["participant"] == r["participant"]) & (t["cup"] == r["cup"]) & (t["action"] == r["action"])]
         if m.empty:
@@ -127,10 +124,11 @@ def analyze(data: HandoverData, out: Path, *, truth: Path | None = None) -> Hand
     evo, head, lead = E.cue_evolution(data.segments), E.head_evolution(data.segments), E.eye_head_lead(data.segments)
     found = findings(fig2, dur, stats_table, evo, lead)
     seg_err = segmentation_errors(segs, truth) if truth is not None and not segs.empty else None
+    actions = _per_action(segs)
     files = {
         "segments": _csv(segs, out / "segments.csv"),
         "table_i": _csv(t1, out / "table1_cue_shares.csv"),
-        "actions": _csv(_per_action(segs), out / "cue_shares_per_action.csv"),
+        "actions": _csv(actions, out / "cue_shares_per_action.csv"),
         "fig2": _csv(fig2, out / "fig2_cue_shares.csv"),
         "durations": _csv(dur, out / "fig2_durations.csv"),
         "statistics": _csv(stats_table, out / "statistics.csv"),
@@ -156,7 +154,7 @@ def analyze(data: HandoverData, out: Path, *, truth: Path | None = None) -> Hand
         labels=data.labels,
         segments=segs,
         table_i=t1,
-        actions=_per_action(segs),
+        actions=actions,
         fig2=fig2,
         durations=dur,
         statistics=stats_table,

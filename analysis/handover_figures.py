@@ -7,6 +7,7 @@ like. Matplotlib runs on its non-interactive backend: the analysis runs headless
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -19,23 +20,19 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from gazelog.analysis.cue_shares import CONDITIONS, FIG2_CUES, handovers
+from gazelog.atomic import save_figure
 
 CUE_COLOURS = {"cup": "#1f77b4", "other_hand": "#ff7f0e", "face": "#2ca02c"}
 CONDITION_COLOURS = {"empty": "#9ecae1", "half": "#4292c6", "full": "#08519c"}
 
 
 def save(fig: Figure, out: Path, name: str) -> tuple[Path, Path]:
-    """``name.png`` and ``name.svg`` in ``out``, written next to each other and then renamed in."""
+    """``name.png`` and ``name.svg`` in ``out``, each written whole or not at all."""
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "svg"):
-        final = out / f"{name}.{ext}"
-        tmp = out / f".{name}.tmp.{ext}"
-        fig.savefig(tmp, dpi=150 if ext == "png" else None, bbox_inches="tight")
-        tmp.replace(final)
-        paths.append(final)
+    png = save_figure(fig, out / f"{name}.png", dpi=150, bbox_inches="tight")
+    svg = save_figure(fig, out / f"{name}.svg", bbox_inches="tight")
     plt.close(fig)
-    return paths[0], paths[1]
+    return png, svg
 
 
 def fig2_shares(fig2: pd.DataFrame, durations: pd.DataFrame, out: Path) -> tuple[Path, Path]:
@@ -74,14 +71,19 @@ def fig2_shares(fig2: pd.DataFrame, durations: pd.DataFrame, out: Path) -> tuple
     return save(fig, out, "fig2_cue_shares")
 
 
+def _cue_lines(ax: Any, evolution: pd.DataFrame) -> None:
+    """One line per Fig. 2 cue: its share (%) over normalised time."""
+    for cue in FIG2_CUES:
+        c = evolution[evolution["cue"] == cue.value].sort_values("t_pct")
+        ax.plot(c["t_pct"], 100 * c["share"], color=CUE_COLOURS[cue.value], label=cue.display_name)
+
+
 def fig3_evolution(evolution: pd.DataFrame, out: Path) -> tuple[Path, Path]:
     """Each cue's share over normalised handover time, one panel per condition."""
     fig, axes = plt.subplots(1, len(CONDITIONS), figsize=(13, 3.8), sharey=True)
     for ax, cond in zip(axes, CONDITIONS, strict=True):
         e = evolution[evolution["condition"] == cond]
-        for cue in FIG2_CUES:
-            c = e[e["cue"] == cue.value].sort_values("t_pct")
-            ax.plot(c["t_pct"], 100 * c["share"], color=CUE_COLOURS[cue.value], label=cue.display_name)
+        _cue_lines(ax, e)
         n = int(e["handovers"].max()) if not e.empty else 0
         ax.set_title(f"{cond.capitalize()} (n = {n})")
         ax.set_xlabel("handover time (%)")
@@ -98,9 +100,7 @@ def fig4_eye_head(evolution: pd.DataFrame, head: pd.DataFrame, out: Path) -> tup
     fig, axes = plt.subplots(1, len(CONDITIONS), figsize=(13, 3.8), sharey=True)
     for ax, cond in zip(axes, CONDITIONS, strict=True):
         e = evolution[evolution["condition"] == cond]
-        for cue in FIG2_CUES:
-            c = e[e["cue"] == cue.value].sort_values("t_pct")
-            ax.plot(c["t_pct"], 100 * c["share"], color=CUE_COLOURS[cue.value], label=cue.display_name)
+        _cue_lines(ax, e)
         hx = ax.twinx()
         h = head[head["condition"] == cond].sort_values("t_pct")
         if not h.empty:

@@ -10,25 +10,9 @@ import pandas as pd
 from gazelog.analysis import paper000 as P
 from gazelog.analysis.cue_shares import statistics_markdown
 from gazelog.analysis.handover import HandoverAnalysis, segmentation_summary
-from gazelog.report import Check, Figure, KeyValues, Paragraph, Section, Table
+from gazelog.report import Check, Figure, KeyValues, Paragraph, Section, Table, markdown_table
 
 _MARK = {True: "✓", False: "✗", None: "–"}
-
-
-def _md_table(frame: pd.DataFrame, floats: str = "{:.1f}") -> str:
-    cols = list(frame.columns)
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for r in frame.itertuples(index=False):
-        cells = []
-        for v in r:
-            if isinstance(v, bool) or v is None:
-                cells.append(_MARK[v] if v is None or isinstance(v, bool) else str(v))
-            elif isinstance(v, float):
-                cells.append("–" if pd.isna(v) else floats.format(v))
-            else:
-                cells.append(str(v))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
 
 
 def _table_i(a: HandoverAnalysis) -> pd.DataFrame:
@@ -100,16 +84,16 @@ def summary_markdown(a: HandoverAnalysis) -> str:
     parts = ["# Handover gaze analysis (paper 000, Section II)\n"]
     parts += [f"- **{k}**: {v}" for k, v in _counts(a)]
     parts.append("\n## Table I: share of frames per cue over all handovers\n")
-    parts.append(_md_table(_table_i(a)))
+    parts.append(markdown_table(_table_i(a)))
     parts.append("\n## Fig. 2: Cup (with Own Hand), Other's Hand and Face per condition (mean ± std, %)\n")
-    parts.append(_md_table(_fig2(a)))
+    parts.append(markdown_table(_fig2(a)))
     parts.append("\n## Statistics (Section II-C)\n")
     parts.append(statistics_markdown(a.statistics))
     parts.append("\n## The paper's findings on these data\n")
     parts += [f"- {_MARK[f.holds]} {f.statement}: {f.detail}" for f in a.findings]
     if a.segmentation is not None:
         parts.append("\n## Segmentation against the simulator's true segments (ms)\n")
-        parts.append(_md_table(segmentation_summary(a.segmentation), "{:.0f}"))
+        parts.append(markdown_table(segmentation_summary(a.segmentation), "{:.0f}"))
     parts.append("\n## Figures\n")
     parts += [f"- [{name}]({png.name}) ([SVG]({svg.name}))" for name, (png, svg) in a.figures.items()]
     return "\n".join(parts) + "\n"

@@ -32,6 +32,7 @@ from enum import StrEnum
 import numpy as np
 import numpy.typing as npt
 
+from gazelog.annotate.carry import hand_speed
 from gazelog.annotate.scene_file import SCENE_ATTACHMENT, SceneModel
 from gazelog.annotate.store import CARRIES_STREAM
 from gazelog.annotate.streams import PoseTrack, TrialSpan, read_session_streams, read_trials
@@ -52,8 +53,6 @@ BRIDGE_NS = 300_000_000
 CARRY_MARGIN_NS = 1_500_000_000
 #: A hand's rest counts as the one at a carry's end when it reaches this close to it.
 REST_MARGIN_NS = 200_000_000
-#: Hand speed is the displacement across this window (mocap jitter averages out).
-SPEED_WINDOW_NS = 100_000_000
 #: A hand leaving the cup moves faster than this (a wrist holding still wobbles below it).
 DEPART_SPEED_M_S = 0.12
 DEPART_HOLD_NS = 80_000_000
@@ -198,13 +197,8 @@ def hand_release(hand: PoseTrack | None, t_ns: int) -> int | None:
         return None
     t = hand.t_ns
     dt = float(np.median(np.diff(t)))
-    h = max(round(SPEED_WINDOW_NS / dt / 2), 1)
-    if len(t) <= 2 * h:
-        return None
-    speed = np.zeros(len(t))
-    dist = np.linalg.norm(hand.position_m[2 * h :] - hand.position_m[: -2 * h], axis=1)
-    speed[h:-h] = dist / ((t[2 * h :] - t[: -2 * h]) / 1e9)
-    fast = np.nan_to_num(speed) > DEPART_SPEED_M_S
+    speed = np.nan_to_num(hand_speed(t, hand.position_m))
+    fast = speed > DEPART_SPEED_M_S
     hold = max(round(DEPART_HOLD_NS / dt), 1)
     i = int(np.searchsorted(t, t_ns - REST_MARGIN_NS))
     # A hand already moving at the carry's end is its stop, not its departure.

@@ -308,12 +308,9 @@ def _simulate(args: argparse.Namespace, out: Console, err: Console) -> int:
     return 0
 
 
-#: The cues paper 000 analyses (Fig. 2), whose recall the demo prints.
-_KEY_CUES = ("cup", "face", "other_hand")
-
-
 def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
     from gazelog.demo import run_demo
+    from gazelog.demo_report import KEY_CUES
 
     progress = _Bar(err)
     with progress.bar:
@@ -345,7 +342,7 @@ def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
         for name, comp in result.labels.comparisons.items():
             pc = comp.pooled
             recall = ", ".join(
-                f"{c.cue.display_name} {c.recall:.2f}" for c in pc.per_cue if c.support_b and c.cue.value in _KEY_CUES
+                f"{c.cue.display_name} {c.recall:.2f}" for c in pc.per_cue if c.support_b and c.cue.value in KEY_CUES
             )
             out.print(
                 f"automatic labels vs truth ({name} frames): kappa {pc.kappa:.3f} over {pc.n} frames; recall {recall} "

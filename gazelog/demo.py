@@ -27,6 +27,7 @@ from typing import Any
 
 from gazelog.analysis.handover import HandoverAnalysis
 from gazelog.annotate.compare import Comparison
+from gazelog.atomic import write_text
 from gazelog.converters.study import SessionOutcome, convert_study
 from gazelog.errors import ConversionError, UsageError
 from gazelog.formats.validate import ValidationReport, validate_dataset
@@ -184,9 +185,7 @@ def _sync_stage(dataset: Path, truth: Path, folder: Path, progress: Progress) ->
     report = sync_report(dataset)
     evaluation = evaluate_dataset(dataset, truth)
     for name, data in (("sync_report.json", report), ("sync_evaluation.json", evaluation)):
-        tmp = folder / (name + ".tmp")
-        tmp.write_text(json.dumps(data, indent=2), encoding="utf-8")
-        tmp.replace(folder / name)
+        write_text(folder / name, json.dumps(data, indent=2))
     figure = plot_sync_report(report, folder / "sync_windows.png")
     progress("sync report", 1, 1)
     return evaluation, figure

@@ -20,7 +20,8 @@ if TYPE_CHECKING:
     from gazelog.demo import DemoResult
 
 REPORT_NAME = "report.html"
-_KEY_CUES = ("cup", "face", "other_hand")
+#: The cues paper 000 analyses (Fig. 2), whose recall the demo reports.
+KEY_CUES = ("cup", "face", "other_hand")
 #: Issue 5's acceptance for the automatic labels on the true handover segments.
 KAPPA_TARGET = 0.85
 RECALL_TARGET = 0.8
@@ -95,12 +96,12 @@ def _labels(r: DemoResult) -> Section | None:
             recall = {c.cue.value: c.recall for c in pc.per_cue}
             blocks.append(Check(f"κ ≥ {KAPPA_TARGET} on the handover frames", bool(pc.kappa >= KAPPA_TARGET),
                                 f"κ = {pc.kappa:.3f}"))  # fmt: skip
-            worst = min(recall.get(c, float("nan")) for c in _KEY_CUES)
+            worst = min(recall.get(c, float("nan")) for c in KEY_CUES)
             blocks.append(
                 Check(
                     f"recall ≥ {RECALL_TARGET} for Cup, Face and Other's Hand",
                     bool(worst >= RECALL_TARGET),
-                    ", ".join(f"{c}: {recall.get(c, float('nan')):.3f}" for c in _KEY_CUES),
+                    ", ".join(f"{c}: {recall.get(c, float('nan')):.3f}" for c in KEY_CUES),
                 )
             )
     return Section(

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import base64
 import html
+import math
 import numbers
 import os
 import re
@@ -28,6 +29,7 @@ from urllib.parse import quote
 import numpy as np
 import pandas as pd
 
+from gazelog.atomic import write_text
 from gazelog.errors import InvalidDataError, MissingFileError, UsageError
 
 __all__ = ["Block", "Check", "Figure", "KeyValues", "Paragraph", "Section", "Table", "render_report", "write_report"]
@@ -316,11 +318,24 @@ def write_report(
     # Rendering first means a missing figure fails before anything touches the disk.
     text = render_report(title, sections, base=path.parent, subtitle=subtitle, generated=generated)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8", newline="\n")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    return write_text(path, text)
+
+
+def markdown_table(frame: pd.DataFrame, floats: str = "{:.1f}") -> str:
+    """``frame`` as a GitHub markdown table (for the ``summary.md`` beside a report): floats in
+    ``floats``, NaN and None as "–", booleans as ✓ / ✗."""
+    cols = [str(c) for c in frame.columns]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for row in frame.itertuples(index=False):
+        cells = []
+        for v in row:
+            if v is None or (isinstance(v, float) and math.isnan(v)):
+                cells.append("–")
+            elif isinstance(v, bool | np.bool_):
+                cells.append("✓" if v else "✗")
+            elif isinstance(v, float):
+                cells.append(floats.format(v))
+            else:
+                cells.append(str(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

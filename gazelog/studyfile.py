@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import datetime as dt
 import math
-import os
 import re
 import tomllib
 import zoneinfo
@@ -28,6 +27,7 @@ from typing import Any, TypeVar
 
 import tomli_w
 
+from gazelog.atomic import write_text
 from gazelog.errors import InvalidDataError, NotFoundError, UsageError
 
 __all__ = [
@@ -805,10 +805,4 @@ def write_study_file(path: Path, study: StudyFile, *, overwrite: bool = False) -
     StudyFile.from_dict(data, where=str(path))
     text = _HEADER + tomli_w.dumps(data)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(text, encoding="utf-8", newline="\n")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_text(path, text)

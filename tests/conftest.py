@@ -444,3 +444,26 @@ def sim_handover_dataset(sim_handover: Path, tmp_path_factory: pytest.TempPathFa
     out = tmp_path_factory.mktemp("sim-ds") / "dataset"
     assert main(["convert", "study", str(sim_handover / "study.toml"), "--out", str(out), "--video", "none"]) == 0
     return out
+
+
+def browser_dom(page: Path, profile: Path) -> str:
+    """The DOM of a local HTML file as headless Chromium renders it with no network (every host
+    name fails to resolve); skips the test where Chromium is not installed."""
+    import subprocess
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("chromium not installed")
+    command = [
+        browser,
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+        f"--user-data-dir={profile}",
+        "--dump-dom",
+        page.resolve().as_uri(),
+    ]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return result.stdout

@@ -9,14 +9,13 @@ from __future__ import annotations
 import csv
 import re
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from conftest import DemoRun
+from conftest import DemoRun, browser_dom
 
 from gazelog.analysis.handover import analyze_handover
 from gazelog.cli import main
@@ -168,23 +167,7 @@ def test_a_dataset_without_labels_is_a_clear_error(sim_handover_dataset: Path, t
 
 
 def test_the_demo_report_renders_in_a_browser_with_no_network(demo_run: DemoRun, tmp_path: Path) -> None:
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
-        pytest.skip("chromium not installed")
-    command = [
-        browser,
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-gpu",
-        # Every host name fails to resolve: a page that needed the network would lose parts.
-        "--host-resolver-rules=MAP * ~NOTFOUND",
-        f"--user-data-dir={tmp_path / 'profile'}",
-        "--dump-dom",
-        (demo_run.out / "report.html").resolve().as_uri(),
-    ]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
-    assert result.returncode == 0, result.stderr[-2000:]
-    dom = result.stdout
+    dom = browser_dom(demo_run.out / "report.html", tmp_path / "profile")
     for title in ("gazelog demo", "Handover gaze analysis (paper 000, Section II)", "Table I", "Fig. 4"):
         assert title in dom
     assert dom.count("data:image/png;base64,") >= 7

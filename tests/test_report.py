@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import base64
 import os
-import shutil
-import subprocess
 from dataclasses import dataclass
 from html.parser import HTMLParser
 from pathlib import Path
@@ -19,6 +17,7 @@ from urllib.parse import unquote
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import browser_dom
 
 from gazelog.errors import InvalidDataError, MissingFileError, UsageError
 from gazelog.report import (
@@ -375,31 +374,10 @@ def test_a_duplicate_section_id_is_refused(tmp_path: Path) -> None:
         render_report("t", [Section("a", "A", ()), Section("a", "S", ())], base=tmp_path)
 
 
-def _chromium() -> str | None:
-    if Path("/usr/bin/chromium").exists():
-        return "/usr/bin/chromium"
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 def test_opens_in_a_browser_with_no_network(study: Study, tmp_path: Path) -> None:
-    browser = _chromium()
-    if browser is None:
-        pytest.skip("chromium not installed")
     out, sections = study.out, study.sections
     path = write_report(out / "report.html", "Demo report", sections)
-    command = [
-        browser,
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--host-resolver-rules=MAP * ~NOTFOUND",
-        f"--user-data-dir={tmp_path / 'profile'}",
-        "--dump-dom",
-        path.resolve().as_uri(),
-    ]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=60, check=False)
-    assert result.returncode == 0, result.stderr[-2000:]
-    dom = result.stdout
+    dom = browser_dom(path, tmp_path / "profile")
     for title in ("Demo report", "Clock synchronisation", "Results vs paper"):
         assert title in dom
     for png in (study.png, study.png2):

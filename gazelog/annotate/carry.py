@@ -54,17 +54,27 @@ class CarriedTrack:
     stints: tuple[Carry, ...]
 
 
+def hand_speed(t_ns: IntArray, pos: FloatArray) -> FloatArray:
+    """Speed (m/s) at each sample: the displacement across :data:`_SPEED_WINDOW_NS` centred on
+    it (NaN at the ends and where untracked)."""
+    speed = np.full(len(t_ns), np.nan)
+    if len(t_ns) < 3:
+        return speed
+    dt = float(np.median(np.diff(t_ns)))
+    # Displacement across the window, not summed steps: sub-millimetre mocap jitter adds up over steps.
+    h = max(round(_SPEED_WINDOW_NS / dt / 2), 1)
+    if len(t_ns) > 2 * h:
+        dist = np.linalg.norm(pos[2 * h :] - pos[: -2 * h], axis=1)
+        speed[h:-h] = dist / ((t_ns[2 * h :] - t_ns[: -2 * h]) / NS_PER_S)
+    return speed
+
+
 def rest_segments(t_ns: IntArray, pos: FloatArray, params: CarryParams) -> list[tuple[int, int]]:
     """Half-open grid index ranges where the hand is at rest for at least ``min_rest_s``."""
     if len(t_ns) < 3:
         return []
     dt = float(np.median(np.diff(t_ns)))
-    # Displacement across the window, not summed steps: sub-millimetre mocap jitter adds up over steps.
-    h = max(round(_SPEED_WINDOW_NS / dt / 2), 1)
-    speed = np.full(len(t_ns), np.nan)
-    if len(t_ns) > 2 * h:
-        dist = np.linalg.norm(pos[2 * h :] - pos[: -2 * h], axis=1)
-        speed[h:-h] = dist / ((t_ns[2 * h :] - t_ns[: -2 * h]) / NS_PER_S)
+    speed = hand_speed(t_ns, pos)
     finite = np.isfinite(speed)
     rest = finite & (speed < params.rest_speed_m_s)
     edges = np.diff(np.concatenate([[0], rest.astype(np.int8), [0]]))

@@ -78,16 +78,27 @@ def read_truth_frames(truth_root: Path, session: str, participant: str) -> pd.Da
     return df
 
 
+def read_truth_trials(truth_root: Path, session: str) -> pd.DataFrame:
+    """The simulator's true manipulations of a session (``<session>/trials.parquet``): ``participant,
+    action, cup, condition, start_ns, stop_ns, ...`` (the segment from the cup fixation on)."""
+    path = Path(truth_root) / session / "trials.parquet"
+    if not path.is_file():
+        raise SourceFormatError(path, location="file", found="missing", expected="the simulator's trial truth")
+    table = pq.read_table(path)
+    for col in ("participant", "action", "cup", "start_ns", "stop_ns"):
+        if col not in table.column_names:
+            raise SourceFormatError(path, location=f"column {col!r}", found="missing", expected="a truth trials table")
+    out: pd.DataFrame = table.to_pandas()
+    return out
+
+
 def _trial_windows(
     ds: DatasetReader, session: str, participant: str, actions: Sequence[str], truth_root: Path | None
 ) -> list[tuple[int, int]]:
     """The participant's own trials of ``actions``: from the truth when given (the true segments,
     paper 000 II-C), else the dataset's trial streams (the annotation hotkeys, pressed late)."""
     if truth_root is not None:
-        path = Path(truth_root) / session / "trials.parquet"
-        if not path.is_file():
-            raise SourceFormatError(path, location="file", found="missing", expected="the simulator's trial truth")
-        t = pq.read_table(path, columns=["participant", "action", "start_ns", "stop_ns"]).to_pydict()
+        t = read_truth_trials(truth_root, session)
         return [
             (int(a), int(b))
             for who, act, a, b in zip(t["participant"], t["action"], t["start_ns"], t["stop_ns"], strict=True)

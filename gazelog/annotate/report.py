@@ -12,13 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from gazelog.annotate.compare import Comparison
+from gazelog.atomic import save_figure, write_text
 from gazelog.cues import GazeCue
-
-
-def _replace(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8", newline="")
-    tmp.replace(path)
 
 
 def _cell(v: float) -> str:
@@ -30,13 +25,13 @@ def write_label_report(comparisons: Mapping[str, Comparison], folder: Path) -> l
     ``<name>_per_cue.csv`` and ``<name>_confusion.png`` (rows: ``a``, columns: the reference)."""
     folder.mkdir(parents=True, exist_ok=True)
     written = [folder / "agreement.json"]
-    _replace(written[0], json.dumps({k: c.to_json() for k, c in comparisons.items()}, indent=2) + "\n")
+    write_text(written[0], json.dumps({k: c.to_json() for k, c in comparisons.items()}, indent=2) + "\n")
     for name, comp in comparisons.items():
         p = comp.pooled
         rows = [[f"{comp.a} \\ {comp.b}", *(c.value for c in p.cues)]]
         rows += [[c.value, *(str(int(v)) for v in p.confusion[i])] for i, c in enumerate(p.cues)]
         confusion = folder / f"{name}_confusion.csv"
-        _replace(confusion, _csv(rows))
+        write_text(confusion, _csv(rows))
         per_cue = folder / f"{name}_per_cue.csv"
         head = ["cue", "display_name", f"frames_{comp.a}", f"frames_{comp.b}", "precision", "recall", "f1"]
         body = [
@@ -51,7 +46,7 @@ def write_label_report(comparisons: Mapping[str, Comparison], folder: Path) -> l
             ]
             for s in p.per_cue
         ]
-        _replace(per_cue, _csv([head, *body]))
+        write_text(per_cue, _csv([head, *body]))
         written += [confusion, per_cue, plot_confusion(comp, folder / f"{name}_confusion.png")]
     return written
 
@@ -88,8 +83,6 @@ def plot_confusion(comp: Comparison, path: Path) -> Path:
     scope = f", {'/'.join(comp.actions)} frames" if comp.actions else ""
     ax.set_title(f"{comp.a} vs {comp.b}{scope}: κ = {p.kappa:.3f} over {p.n} frames", fontsize=9)
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp" + path.suffix)
-    fig.savefig(tmp, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
-    tmp.replace(path)
     return path

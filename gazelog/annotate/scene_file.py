@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -28,6 +27,7 @@ from typing import Any
 
 import tomli_w
 
+from gazelog.atomic import write_text
 from gazelog.errors import InvalidDataError, UsageError
 from gazelog.studyfile import ID_PATTERN, BodyRole, KeyPathReader
 
@@ -428,10 +428,4 @@ def write_scene_file(path: Path, scene: SceneModel, *, overwrite: bool = False) 
     data = scene.to_dict()
     SceneModel.from_dict(data, where=str(path))
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(_HEADER + _inline_arrays(tomli_w.dumps(data)), encoding="utf-8", newline="\n")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_text(path, _HEADER + _inline_arrays(tomli_w.dumps(data)))

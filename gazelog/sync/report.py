@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from gazelog.atomic import save_figure
 from gazelog.converters.session import SYNC_REPORT_ATTACHMENT
 from gazelog.formats.reader import DatasetReader
 from gazelog.sync.solve import CONFIDENCE_WARNING
@@ -83,9 +84,6 @@ def plot_sync_report(report: dict[str, Any], path: str | Path) -> Path:
         axes[0, 0].text(0.5, 0.5, "no signal fits in this dataset", ha="center", va="center")
         axes[0, 0].set_axis_off()
     fig.tight_layout()
-    out = Path(path)
-    tmp = out.with_name(out.name + ".tmp" + out.suffix)
-    fig.savefig(tmp, dpi=110)
+    out = save_figure(fig, path, dpi=110)
     plt.close(fig)
-    tmp.replace(out)
     return out
