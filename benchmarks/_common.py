@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import shutil
 import statistics
 import sys
@@ -323,6 +324,11 @@ def status_kib(field: str) -> int | None:
     except OSError:
         pass
     return None
+
+
+def recorded_s(raw: Path) -> float:
+    """The recorded time a simulated handover study holds: its Pupil recordings' durations, summed."""
+    return sum(json.loads(p.read_text())["duration_s"] for p in raw.glob("sessions/*/pupil/*/000/info.player.json"))
 
 
 def dir_size(path: Path) -> int:

@@ -17,7 +17,6 @@ on 2 cores.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -29,10 +28,6 @@ from gazelog.demo import run_demo
 from gazelog.formats.reader import DatasetReader
 
 TARGET_S = {"small": 120.0, "paper": 900.0}
-
-
-def _recorded_s(raw: Path) -> float:
-    return sum(json.loads(p.read_text())["duration_s"] for p in raw.glob("sessions/*/pupil/*/000/info.player.json"))
 
 
 def main() -> None:
@@ -48,7 +43,7 @@ def main() -> None:
             t0 = time.perf_counter()
             r = run_demo(out, scale=scale, seed=args.seed)
             wall = time.perf_counter() - t0
-            rec = _recorded_s(out / "raw" / "handover")
+            rec = C.recorded_s(out / "raw" / "handover")
             rows.append(
                 [
                     f"demo {scale}",

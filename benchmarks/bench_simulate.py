@@ -16,7 +16,6 @@ Targets: ``simulate handover --scale small`` ≤ 30 s, ``--scale paper`` ≤ 10 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -26,10 +25,6 @@ from gazelog.simulate.handover import simulate_handover
 from gazelog.simulate.haptic import simulate_haptic
 
 TARGET_S = {"small": 30.0, "paper": 600.0}
-
-
-def _recorded_s(raw: Path) -> float:
-    return sum(json.loads(p.read_text())["duration_s"] for p in raw.glob("sessions/*/pupil/*/000/info.player.json"))
 
 
 def main() -> None:
@@ -46,7 +41,7 @@ def main() -> None:
             t0 = time.perf_counter()
             h = simulate_handover(out, scale=scale, seed=args.seed, jobs=args.jobs)
             wall = time.perf_counter() - t0
-            rec = _recorded_s(out)
+            rec = C.recorded_s(out)
             rows.append(
                 [
                     f"handover {scale}",
