@@ -15,8 +15,9 @@ the same way. A segment here is built from three things a gazelog dataset holds:
   is the carry's end; without carries, the trial's end;
 * **the start**: the onset of the run of frames labelled with the cup (Own Hand counts as the
   cup, as in the paper; for a reception the cup is in the other's hand) that begins at or
-  before the window's start (the last such run within :data:`LOOKBACK_NS`), else the first
-  such run just after it, else the window's start.
+  before an anchor (the last such run within :data:`LOOKBACK_NS`), else the first such run
+  just after it, else the anchor. The anchor is the trial's start; without trials, the onset
+  of the reach that brought the hand to the cup (people fixate a cup before reaching for it).
 
 Each segment says where its start and end came from, so an analyst can tell a segment cut
 on the labels from one that fell back to the hotkeys.
@@ -189,30 +190,45 @@ def fixation_start(frames: FrameCues, cues: frozenset[str], anchor_ns: int) -> i
     return after[0] if after else None
 
 
-def hand_release(hand: PoseTrack | None, t_ns: int) -> int | None:
-    """When the hand holding the cup at ``t_ns`` moves away: the first time from
-    ``t_ns - REST_MARGIN_NS`` on that its speed stays above :data:`DEPART_SPEED_M_S` for
-    :data:`DEPART_HOLD_NS` (a withdrawing hand, not the wobble of a wrist holding still)."""
+def move_onsets(hand: PoseTrack | None) -> IntArray:
+    """Each move of the hand as ``(crossing_ns, onset_ns)`` rows: its speed stays above
+    :data:`DEPART_SPEED_M_S` for :data:`DEPART_HOLD_NS` from ``crossing_ns`` (a moving hand,
+    not the wobble of a wrist holding still); ``onset_ns`` is that dated back to where it was
+    still at rest (below :data:`REST_SPEED_M_S`), as the crossing lags the start of a smooth move."""
     if hand is None or len(hand.t_ns) < 3:
-        return None
+        return np.empty((0, 2), dtype=np.int64)
     t = hand.t_ns
-    dt = float(np.median(np.diff(t)))
+    hold = max(round(DEPART_HOLD_NS / float(np.median(np.diff(t)))), 1)
     speed = np.nan_to_num(hand_speed(t, hand.position_m))
     fast = speed > DEPART_SPEED_M_S
-    hold = max(round(DEPART_HOLD_NS / dt), 1)
-    i = int(np.searchsorted(t, t_ns - REST_MARGIN_NS))
-    # A hand already moving at the carry's end is its stop, not its departure.
-    while i < len(t) and fast[i]:
-        i += 1
-    stop = int(np.searchsorted(t, t_ns + RELEASE_SEARCH_NS))
-    for j in range(i, min(stop, len(t) - hold)):
-        if fast[j : j + hold].all():
-            # Back to where the hand was still at rest: the crossing lags the onset of a smooth move.
-            k = j
-            while k > i and speed[k - 1] > REST_SPEED_M_S:
-                k -= 1
-            return int(t[k])
-    return None
+    if len(t) < hold:
+        return np.empty((0, 2), dtype=np.int64)
+    sustained = np.lib.stride_tricks.sliding_window_view(fast, hold).all(axis=1)
+    starts = np.flatnonzero(sustained & ~np.concatenate([[False], sustained[:-1]]))
+    rows = []
+    for j in starts:
+        k = int(j)
+        while k > 0 and speed[k - 1] > REST_SPEED_M_S:
+            k -= 1
+        rows.append((int(t[j]), int(t[k])))
+    return np.array(rows, dtype=np.int64).reshape(-1, 2)
+
+
+def hand_release(hand: PoseTrack | None, t_ns: int) -> int | None:
+    """When the hand holding the cup at ``t_ns`` moves away: the onset of its first move that
+    gets going from ``t_ns - REST_MARGIN_NS`` on, within :data:`RELEASE_SEARCH_NS`."""
+    moves = move_onsets(hand)
+    later = moves[(moves[:, 0] >= t_ns - REST_MARGIN_NS) & (moves[:, 0] < t_ns + RELEASE_SEARCH_NS)]
+    return int(later[0, 1]) if len(later) else None
+
+
+def reach_onset(hand: PoseTrack | None, t_ns: int) -> int | None:
+    """When the hand started the reach that brought it to the cup it takes at ``t_ns``: the
+    onset of its last move started before ``t_ns - REST_MARGIN_NS`` (so not the move away with
+    the cup itself), within :data:`LOOKBACK_NS`."""
+    moves = move_onsets(hand)
+    before = moves[(moves[:, 1] < t_ns - REST_MARGIN_NS) & (moves[:, 1] >= t_ns - LOOKBACK_NS)]
+    return int(before[-1, 1]) if len(before) else None
 
 
 def _end(carry: CarryEvent | None, hand: PoseTrack | None, fallback: int) -> tuple[int, Bound]:
@@ -316,8 +332,11 @@ def segment_carries(
             if not actions and c.put_down:
                 actions = [Action.PICK_AND_PLACE]
             for action in actions:
-                # A carry starts when the hand leaves with the cup; a reception's when it takes it.
-                anchor = prev.stop_ns if action is Action.RECEPTION and prev is not None else c.start_ns
+                # The cup is fixated before the hand reaches for it: anchor on the reach's onset, which
+                # ends at the grasp (the carry's start; a reception's is when it takes the cup).
+                taken = prev.stop_ns if action is Action.RECEPTION and prev is not None else c.start_ns
+                reach = reach_onset((hands or {}).get(c.participant), taken)
+                anchor = reach if reach is not None else taken
                 start = fixation_start(frames[c.participant], CUP_CUES[action], anchor)
                 start_from = Bound.LABELS
                 stop, stop_from = _end(c, (hands or {}).get(c.participant), c.stop_ns)

@@ -40,6 +40,8 @@ from gazelog.analysis.segments import (
     cup_runs,
     fixation_start,
     hand_release,
+    move_onsets,
+    reach_onset,
     segment_carries,
     segment_trials,
 )
@@ -228,6 +230,21 @@ def test_hand_release_none_without_a_departure() -> None:
     # The withdrawal 2 s after the carry's end: outside the 1.5 s search.
     move = T0 + 4 * NS_PER_S
     assert hand_release(_hand([(move, 0.3, 0.6)]), move - 2 * NS_PER_S) is None
+
+
+def test_reach_onset_is_the_move_before_the_grasp_not_the_carry() -> None:
+    # Reach 0.8 s from 1.0 s, hold the cup 0.4 s, carry it away from 2.2 s.
+    reach, carry = T0 + NS_PER_S, T0 + 22 * NS_PER_S // 10
+    track = _hand([(reach, 0.3, 0.8), (carry, 0.3, 0.8)])
+    onset = reach_onset(track, carry)
+    assert onset is not None
+    # A 0.8 s minimum-jerk move's 100 ms speed passes the rest speed ~60 ms after its onset.
+    assert reach <= onset <= reach + 80 * MS
+    moves = move_onsets(track)
+    assert len(moves) == 2
+    assert (moves[:, 0] >= moves[:, 1]).all()  # the crossing comes after the onset it is dated back to
+    assert reach_onset(track, reach) is None  # nothing before the first move
+    assert reach_onset(None, carry) is None
 
 
 # -- segment_trials ------------------------------------------------------------------------
