@@ -14,7 +14,7 @@ from __future__ import annotations
 import shutil
 import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -210,11 +210,9 @@ def _moved(result: HandoverAnalysis, old: Path, new: Path) -> HandoverAnalysis:
     def move(p: Path) -> Path:
         return new / p.relative_to(old)
 
-    return HandoverAnalysis(
-        **{
-            **result.__dict__,
-            "out": new,
-            "figures": {k: (move(a), move(b)) for k, (a, b) in result.figures.items()},
-            "files": {k: move(p) for k, p in result.files.items()},
-        }
+    return replace(
+        result,
+        out=new,
+        figures={k: (move(a), move(b)) for k, (a, b) in result.figures.items()},
+        files={k: move(p) for k, p in result.files.items()},
     )

@@ -203,7 +203,7 @@ def move_onsets(hand: PoseTrack | None) -> IntArray:
     fast = speed > DEPART_SPEED_M_S
     if len(t) < hold:
         return np.empty((0, 2), dtype=np.int64)
-    sustained = np.lib.stride_tricks.sliding_window_view(fast, hold).all(axis=1)
+    sustained: npt.NDArray[np.bool_] = np.asarray(np.lib.stride_tricks.sliding_window_view(fast, hold).all(axis=1))
     starts = np.flatnonzero(sustained & ~np.concatenate([[False], sustained[:-1]]))
     rows = []
     for j in starts:
