@@ -11,7 +11,7 @@ on 2 cores.
   what the analysis adds on top of reading.
 
     /work/venv/bin/python benchmarks/bench_demo.py            # small scale (about 40 s)
-    /work/venv/bin/python benchmarks/bench_demo.py --paper    # also paper scale (about 12 minutes)
+    /work/venv/bin/python benchmarks/bench_demo.py --paper    # also paper scale (about 10 minutes)
 """
 
 from __future__ import annotations
