@@ -28,6 +28,7 @@ from gazelog.formats.content import file_sha256
 from gazelog.formats.kinds import KINDS, StreamKind
 from gazelog.formats.manifest import SessionInfo
 from gazelog.formats.writer import DatasetWriter, SessionWriter
+from gazelog.haptic_scene import HAPTIC_SCENE_ATTACHMENT, HAPTIC_SCENE_MEDIA_TYPE, HapticScene
 from gazelog.studyfile import Trial
 from gazelog.sync.gaze_ray import gaze_rays
 from gazelog.sync.solve import HeadCameraPair, SyncSolution, solve_session
@@ -52,6 +53,8 @@ class SessionInput:
     metadata: Mapping[str, Any] = field(default_factory=dict)
     #: The study's scene model (``gazelog.annotate.scene_file``), stored with the session for the labeller.
     scene: SceneModel | None = None
+    #: A haptic study's scene (``gazelog.haptic_scene``), stored with the session for the strategy replay.
+    haptic_scene: HapticScene | None = None
 
 
 def _sync_times(model: ClockModel, t_dev: IntArray, segment: npt.NDArray[np.int64] | None) -> IntArray:
@@ -288,6 +291,8 @@ def write_session(
     sw.add_attachment(SYNC_REPORT_ATTACHMENT, json.dumps(sync_report_json(solution)).encode(), SYNC_REPORT_MEDIA_TYPE)
     if session.scene is not None:
         sw.add_attachment(SCENE_ATTACHMENT, session.scene.to_json(), SCENE_MEDIA_TYPE)
+    if session.haptic_scene is not None:
+        sw.add_attachment(HAPTIC_SCENE_ATTACHMENT, session.haptic_scene.raw, HAPTIC_SCENE_MEDIA_TYPE)
     return sw.commit(), solution
 
 

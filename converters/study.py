@@ -19,6 +19,7 @@ from gazelog.converters.session import SessionInput, write_session
 from gazelog.converters.source import SourceRecording
 from gazelog.errors import GazelogError, UsageError
 from gazelog.formats.writer import DatasetWriter
+from gazelog.haptic_scene import HapticScene, read_haptic_scene
 from gazelog.parallel import Progress, default_jobs, no_progress, run_parallel
 from gazelog.studyfile import (
     BODY_PART_ROLES,
@@ -88,7 +89,10 @@ def session_input(study: StudyFile, session: Session, root: Path, *, lenient: bo
         if s.participant is not None and s.camera_offset_m is not None
     }
     scene = study_scene(study, root)
-    return SessionInput(session.id, session.participants, recs, session.trials, offsets, dict(session.metadata), scene)
+    haptic = study_haptic_scene(study, root)
+    return SessionInput(
+        session.id, session.participants, recs, session.trials, offsets, dict(session.metadata), scene, haptic
+    )
 
 
 def study_scene(study: StudyFile, root: Path) -> SceneModel | None:
@@ -98,6 +102,14 @@ def study_scene(study: StudyFile, root: Path) -> SceneModel | None:
     if rel is None or not rel.endswith(".toml"):
         return None
     return read_scene_file(resolve_study_path(root, rel))
+
+
+def study_haptic_scene(study: StudyFile, root: Path) -> HapticScene | None:
+    """A haptic study's scene (``.json``: the targets, the robot, the safety plane), checked."""
+    rel = study.study.scene
+    if rel is None or not rel.endswith(".json"):
+        return None
+    return read_haptic_scene(resolve_study_path(root, rel))
 
 
 def dataset_study(study: StudyFile) -> dict[str, Any]:

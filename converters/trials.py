@@ -84,7 +84,8 @@ def trial_stream(session_id: str, trials: Sequence[Trial], mapped: Mapping[str, 
                     "trial_id": [f"{session_id}-t{m[0].index:03d}" for m in matched],
                     "action": [m[0].action.value for m in matched],
                     "condition": [m[0].condition or "" for m in matched],
-                    "object_name": [m[0].object or "" for m in matched],
+                    # A reach names its target (the haptic study): the object the trial is about.
+                    "object_name": [m[0].object or m[0].target or "" for m in matched],
                 },
                 info={
                     "device": f"study file trials, placed by the labels in {by}",

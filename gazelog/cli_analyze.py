@@ -23,6 +23,19 @@ def add_parsers(sub: Any) -> None:
     h.add_argument("--truth", type=Path, help="a simulated study's truth folder: also score the segmentation")
     h.add_argument("--session", action="append", default=[], help="only this session (repeatable)")
     h.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
+    r = asub.add_parser("replay", help="paper 001: intention strategies and a simulated UR5 (Tables 1-4, Q1-Q4)")
+    r.add_argument("dataset", type=Path)
+    r.add_argument("--out", type=Path, required=True, help="output folder (absent or empty)")
+    r.add_argument(
+        "--robot",
+        choices=("kinematic", "sim"),
+        default="kinematic",
+        help="kinematic: the planned trajectories only; sim: also executed in MuJoCo (tracking, contacts)",
+    )
+    r.add_argument("--preemptive", action="store_true", help="a new goal interrupts the current trajectory")
+    r.add_argument("--render", action="store_true", help="draw the setup to setup.png (offscreen, MUJOCO_GL=egl)")
+    r.add_argument("--session", action="append", default=[], help="only this session (repeatable)")
+    r.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
 
 
 def findings_line(result: Any) -> str:
@@ -34,6 +47,8 @@ def findings_line(result: Any) -> str:
 
 
 def run_analyze(args: argparse.Namespace, out: Console, bar: Any) -> int:
+    if args.analysis == "replay":
+        return _replay(args, out, bar)
     from gazelog.analysis.handover import analyze_handover
 
     with bar.bar:
@@ -58,4 +73,43 @@ def run_analyze(args: argparse.Namespace, out: Console, bar: Any) -> int:
         mark = {True: "holds", False: "does not hold", None: "n/a"}[f.holds]
         out.print(f"  {mark}: {f.statement} ({f.detail})", markup=False, highlight=False, soft_wrap=True)
     out.print(f"summary, tables and figures in {result.out}", markup=False, highlight=False, soft_wrap=True)
+    return 0
+
+
+def _replay(args: argparse.Namespace, out: Console, bar: Any) -> int:
+    from gazelog.analysis.replay_analysis import analyze_replay
+
+    with bar.bar:
+        a = analyze_replay(
+            args.dataset,
+            args.out,
+            robot=args.robot,
+            preemptive=args.preemptive,
+            sessions=args.session or None,
+            overwrite=args.overwrite,
+            render=args.render,
+            progress=bar,
+        )
+    for r in a.table_2.to_dict("records"):
+        out.print(
+            f"{r['strategy']}: Q1 {float(r['q1_s_mean']):.2f} s, Q2 {float(r['q2_mean']):.2f}, "
+            f"Q3 {float(r['q3_s_mean']):.2f} s, Q4 {float(r['q4_mean']):.2f} (mean over {int(r['n'])})",
+            markup=False,
+            highlight=False,
+        )
+    if a.sim is not None:
+        out.print(
+            f"MuJoCo: {a.sim.runs} runs at {a.sim.real_time_factor:.0f}x real time, largest ball deviation "
+            f"{a.sim.max_ball_error_mm:.2f} mm, contacts: {', '.join(a.sim.contacts) or 'none'}",
+            markup=False,
+            highlight=False,
+        )
+    decided = [f for f in a.findings if f.holds is not None]
+    out.print(
+        f"{sum(1 for f in decided if f.holds)} of {len(decided)} decided findings of paper 001 hold; "
+        f"tables, figures and summary in {a.out}",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
     return 0

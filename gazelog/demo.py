@@ -8,7 +8,8 @@ simulator's true cues as a second label source and score one against the other
 (``labels/``); validate the datasets; evaluate the synchronisation against the truth and write
 its report and figure (``sync/``); analyse the handover study as paper 000 does
 (``analysis/handover/``); and write ``report.html`` with every figure and table, the papers'
-numbers beside ours. At ``scale="paper"`` the datasets are converted without the world-video
+numbers beside ours; replay the haptic study through paper 001's three strategies and a UR5
+simulated in MuJoCo (``analysis/replay/``). At ``scale="paper"`` the datasets are converted without the world-video
 images (``--video none``: the labels and analyses need the frames' times, not their pixels),
 which keeps the run within 15 minutes on 2 cores. With ``simulate=False`` it writes the synthetic two-person
 sessions of :mod:`gazelog.synthetic` into ``dataset`` instead (a quick check of the format layer).
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from gazelog.analysis.handover import HandoverAnalysis
+from gazelog.analysis.replay_analysis import ReplayAnalysis
 from gazelog.annotate.compare import Comparison
 from gazelog.atomic import write_text
 from gazelog.converters.study import SessionOutcome, convert_study
@@ -63,6 +65,8 @@ class DemoResult:
     labels: LabelStage | None = None
     #: ``gazelog analyze handover`` of the handover dataset with the automatic labels.
     handover_analysis: HandoverAnalysis | None = None
+    #: ``gazelog analyze replay`` of the haptic dataset, the robot executed in MuJoCo.
+    replay_analysis: ReplayAnalysis | None = None
     report: Path | None = None
     #: Wall-clock seconds per stage, in the order they ran.
     timings: dict[str, float] = field(default_factory=dict)
@@ -124,6 +128,8 @@ def run_demo(
         evaluation, figure = _sync_stage(dataset, truth, out / "sync", progress)
     with timed("analyse handovers"):
         analysis = _analysis_stage(dataset, truth, out / "analysis" / "handover", progress)
+    with timed("replay strategies with the UR5 (MuJoCo)"):
+        replay = _replay_stage(haptic_dataset, out / "analysis" / "replay", progress)
     result = DemoResult(
         out=out,
         dataset=dataset,
@@ -136,6 +142,7 @@ def run_demo(
         sync_figure=figure,
         labels=labels,
         handover_analysis=analysis,
+        replay_analysis=replay,
         timings=timings,
     )
     return _with_report(result, scale, seed, progress)
@@ -147,15 +154,28 @@ def _analysis_stage(dataset: Path, truth: Path, folder: Path, progress: Progress
     return analyze_handover(dataset, folder, labels="auto", truth=truth, progress=progress)
 
 
+def _replay_stage(dataset: Path, folder: Path, progress: Progress) -> ReplayAnalysis:
+    from gazelog.analysis.replay_analysis import analyze_replay
+
+    return analyze_replay(dataset, folder, robot="sim", progress=progress)
+
+
 def _with_report(result: DemoResult, scale: str, seed: int, progress: Progress) -> DemoResult:
     from dataclasses import replace
 
     from gazelog.analysis.handover_report import handover_section
     from gazelog.demo_report import write_demo_report
+    from gazelog.report import Section
 
     progress("report", 0, 1)
-    extra = (handover_section(result.handover_analysis),) if result.handover_analysis is not None else ()
-    report = write_demo_report(result, scale=scale, seed=seed, extra=extra)
+    from gazelog.analysis.replay_report import replay_section
+
+    extra: list[Section] = []
+    if result.handover_analysis is not None:
+        extra.append(handover_section(result.handover_analysis))
+    if result.replay_analysis is not None:
+        extra.append(replay_section(result.replay_analysis))
+    report = write_demo_report(result, scale=scale, seed=seed, extra=tuple(extra))
     progress("report", 1, 1)
     return replace(result, report=report)
 

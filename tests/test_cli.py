@@ -172,10 +172,13 @@ def test_demo_converts_both_studies_and_refuses_to_overwrite(
     assert len(pd.read_csv(analysis / "segments.csv")) == 10
     report = (out / "report.html").read_text(encoding="utf-8")
     for title in ("Overview", "Automatic gaze-cue labels against the truth", "Table I", "Fig. 3", "Fig. 4",
-                  "Statistics (Section II-C) with the paper", "Clock synchronisation"):  # fmt: skip
+                  "Statistics (Section II-C) with the paper", "Clock synchronisation",
+                  "Strategy replay against a simulated UR5 (paper 001)", "Table 2: all trajectories"):  # fmt: skip
         assert title in report
+    assert "strategy replay (4 reaches): 0 of 0 decided findings of paper 001 hold; MuJoCo at" in printed
+    assert (out / "analysis" / "replay" / "table_2.csv").is_file()
     images = re.findall(r'<img[^>]*src="([^"]+)"', report)
-    assert len(images) >= 7
+    assert len(images) >= 11
     assert all(src.startswith("data:image/png;base64,") for src in images)
     links = re.findall(r'(?:href|src)="([^"#]+)"', report)
     assert not [u for u in links if u.startswith(("http:", "https:", "//"))]
