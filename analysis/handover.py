@@ -11,8 +11,6 @@ so a failed run leaves nothing half-written and an existing folder is kept unles
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -23,11 +21,12 @@ import pandas as pd
 from gazelog.analysis import cue_shares as C
 from gazelog.analysis import evolution as E
 from gazelog.analysis import handover_figures as G
+from gazelog.analysis.finding import Finding
 from gazelog.analysis.handover_data import HandoverData, load_handover_data
-from gazelog.analysis.handover_findings import Finding, findings, findings_table
+from gazelog.analysis.handover_findings import findings, findings_table
 from gazelog.analysis.segments import Action
 from gazelog.annotate.compare import read_truth_trials
-from gazelog.errors import UsageError
+from gazelog.atomic import staged_folder
 from gazelog.formats.reader import DatasetReader
 from gazelog.parallel import Progress, no_progress
 
@@ -185,21 +184,11 @@ def analyze_handover(
 ) -> HandoverAnalysis:
     """Run the analysis on ``dataset`` into the folder ``out`` (absent or empty unless ``overwrite``)."""
     out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not overwrite:
-        raise UsageError("output folder exists and is not empty (pass --overwrite to replace it)", path=out)
-    with DatasetReader(dataset) as ds:
-        data = load_handover_data(ds, labels=labels, sessions=sessions, progress=progress)
-    progress("analyse handovers", 0, 1)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with staged_folder(out, overwrite=overwrite) as staging:
+        with DatasetReader(dataset) as ds:
+            data = load_handover_data(ds, labels=labels, sessions=sessions, progress=progress)
+        progress("analyse handovers", 0, 1)
         result = analyze(data, staging, truth=Path(truth) if truth is not None else None)
-        if out.exists():
-            shutil.rmtree(out) if out.is_dir() else out.unlink()
-        staging.replace(out)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     progress("analyse handovers", 1, 1)
     return _moved(result, staging, out)
 

@@ -20,19 +20,17 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from gazelog.analysis.cue_shares import CONDITIONS, FIG2_CUES, handovers
-from gazelog.atomic import save_figure
+from gazelog.atomic import save_png_svg
 
 CUE_COLOURS = {"cup": "#1f77b4", "other_hand": "#ff7f0e", "face": "#2ca02c"}
 CONDITION_COLOURS = {"empty": "#9ecae1", "half": "#4292c6", "full": "#08519c"}
 
 
 def save(fig: Figure, out: Path, name: str) -> tuple[Path, Path]:
-    """``name.png`` and ``name.svg`` in ``out``, each written whole or not at all."""
-    out.mkdir(parents=True, exist_ok=True)
-    png = save_figure(fig, out / f"{name}.png", dpi=150, bbox_inches="tight")
-    svg = save_figure(fig, out / f"{name}.svg", bbox_inches="tight")
+    """``name.png`` and ``name.svg`` in ``out``, each written whole or not at all; closes the figure."""
+    paths = save_png_svg(fig, out, name)
     plt.close(fig)
-    return png, svg
+    return paths
 
 
 def fig2_shares(fig2: pd.DataFrame, durations: pd.DataFrame, out: Path) -> tuple[Path, Path]:

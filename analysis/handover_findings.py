@@ -7,7 +7,6 @@ cannot tell, e.g. a condition without handovers), and the numbers it was decided
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -15,6 +14,7 @@ import pandas as pd
 from gazelog.analysis import paper000 as P
 from gazelog.analysis.cue_shares import ALPHA, FIG2_CUES
 from gazelog.analysis.evolution import bell, window_share
+from gazelog.analysis.finding import Finding
 from gazelog.cues import GazeCue
 
 #: "The initial 20 % of the duration the Cup is fixated thrice as much as the other two."
@@ -25,14 +25,6 @@ EARLY_RATIO = 3.0
 MIN_PER_CONDITION = 6
 #: "Fixating the face does not occur in the visuomotor part": under this share in the first 20 %.
 NO_FACE_SHARE = 0.05
-
-
-@dataclass(frozen=True)
-class Finding:
-    key: str
-    statement: str
-    holds: bool | None
-    detail: str
 
 
 def _mean(fig2: pd.DataFrame, cond: str, cue: str) -> float:
@@ -73,7 +65,7 @@ def findings(
         f"; too few handovers to tell ({', '.join(f'{k} {v}' for k, v in counts.items())}; "
         f"at least {MIN_PER_CONDITION} per condition needed)"
     )
-    return [Finding(f.key, f.statement, None, f.detail + why) for f in out]
+    return [f.undecided(why) for f in out]
 
 
 def _findings(

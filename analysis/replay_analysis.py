@@ -10,8 +10,6 @@ and ``summary.md``. The folder is built under a temporary name and renamed into 
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -21,9 +19,11 @@ import pandas as pd
 
 from gazelog.analysis import replay_figures as G
 from gazelog.analysis import replay_stats as S
+from gazelog.analysis.finding import Finding
 from gazelog.analysis.haptic_robot import HapticRobot, build_robot
 from gazelog.analysis.replay import TrialRun, read_replay_trials, run_replay, session_scene
 from gazelog.analysis.replay_sim import SimSummary, simulate_runs
+from gazelog.atomic import staged_folder
 from gazelog.errors import InvalidDataError, UsageError
 from gazelog.formats.reader import DatasetReader
 from gazelog.parallel import Progress, no_progress
@@ -49,7 +49,7 @@ class ReplayAnalysis:
     anova: pd.DataFrame
     tukey: pd.DataFrame
     reductions: pd.DataFrame
-    findings: tuple[S.Finding, ...]
+    findings: tuple[Finding, ...]
     sim: SimSummary | None
     figures: dict[str, tuple[Path, Path]] = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
@@ -88,13 +88,13 @@ def _timeline_figure(runs: Sequence[TrialRun], robot: HapticRobot, out: Path) ->
     return G.fig_timeline(t_s, dist, ids, detections, segments, pick.start, pick.desired, out)
 
 
-def _decided(found: list[S.Finding], results: pd.DataFrame) -> list[S.Finding]:
+def _decided(found: list[Finding], results: pd.DataFrame) -> list[Finding]:
     """No finding is decided on fewer than :data:`MIN_TRIALS` trials (the small demo study has 4)."""
     n = results[results["sweep"] == "main"]["trial_id"].nunique()
     if n >= MIN_TRIALS:
         return found
     why = f"; too few trials to tell ({n}; at least {MIN_TRIALS} needed)"
-    return [S.Finding(f.key, f.statement, None, f.detail + why) for f in found]
+    return [f.undecided(why) for f in found]
 
 
 def _csv(frame: pd.DataFrame, path: Path) -> Path:
@@ -208,11 +208,7 @@ def analyze_replay(
     if robot not in ROBOT_MODES:
         raise UsageError(f"robot must be one of {list(ROBOT_MODES)}, got {robot!r}")
     out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not overwrite:
-        raise UsageError("output folder exists and is not empty (pass --overwrite to replace it)", path=out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with staged_folder(out, overwrite=overwrite) as staging:
         result = analyze(
             Path(dataset),
             staging,
@@ -222,12 +218,6 @@ def analyze_replay(
             progress=progress,
             render=render,
         )
-        if out.exists():
-            shutil.rmtree(out) if out.is_dir() else out.unlink()
-        staging.replace(out)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
 
     def move(p: Path) -> Path:
         return out / p.relative_to(staging)

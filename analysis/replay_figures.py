@@ -23,7 +23,7 @@ from matplotlib.patches import Patch
 
 from gazelog.analysis import paper001 as P
 from gazelog.analysis.replay_stats import table_2, table_3, table_4
-from gazelog.atomic import save_figure
+from gazelog.atomic import save_png_svg
 from gazelog.errors import InvalidDataError
 
 STRATEGY_COLOURS: Mapping[str, str] = {
@@ -44,12 +44,10 @@ AT_START_M = 0.01
 
 
 def save(fig: Figure, out: Path, name: str) -> tuple[Path, Path]:
-    """``name.png`` and ``name.svg`` in ``out``, each written whole or not at all."""
-    out.mkdir(parents=True, exist_ok=True)
-    png = save_figure(fig, out / f"{name}.png", dpi=150, bbox_inches="tight")
-    svg = save_figure(fig, out / f"{name}.svg", bbox_inches="tight")
+    """``name.png`` and ``name.svg`` in ``out``, each written whole or not at all; closes the figure."""
+    paths = save_png_svg(fig, out, name)
     plt.close(fig)
-    return png, svg
+    return paths
 
 
 def _colour(strategy: str) -> str:

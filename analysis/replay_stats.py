@@ -20,6 +20,7 @@ import pandas as pd
 from scipy import stats
 
 from gazelog.analysis import paper001 as P
+from gazelog.analysis.finding import Finding
 from gazelog.errors import InvalidDataError
 
 Factor = Literal["strategy", "lambda_d_m", "alpha_deg"]
@@ -76,14 +77,6 @@ class AnovaResult:
             if (_key(t.a), _key(t.b)) == (_key(b), _key(a)):
                 return TukeyPair(a, b, -t.mean_diff, t.p, t.significant)
         return None
-
-
-@dataclass(frozen=True)
-class Finding:
-    key: str
-    statement: str
-    holds: bool | None
-    detail: str
 
 
 def _key(level: Level) -> str:
