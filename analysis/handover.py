@@ -12,7 +12,7 @@ so a failed run leaves nothing half-written and an existing folder is kept unles
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ from gazelog.analysis.handover_data import HandoverData, load_handover_data
 from gazelog.analysis.handover_findings import findings, findings_table
 from gazelog.analysis.segments import Action
 from gazelog.annotate.compare import read_truth_trials
-from gazelog.atomic import staged_folder
+from gazelog.atomic import moved_outputs, staged_folder
 from gazelog.formats.reader import DatasetReader
 from gazelog.parallel import Progress, no_progress
 
@@ -190,18 +190,4 @@ def analyze_handover(
         progress("analyse handovers", 0, 1)
         result = analyze(data, staging, truth=Path(truth) if truth is not None else None)
     progress("analyse handovers", 1, 1)
-    return _moved(result, staging, out)
-
-
-def _moved(result: HandoverAnalysis, old: Path, new: Path) -> HandoverAnalysis:
-    """The result with its paths moved from the staging folder to the final one."""
-
-    def move(p: Path) -> Path:
-        return new / p.relative_to(old)
-
-    return replace(
-        result,
-        out=new,
-        figures={k: (move(a), move(b)) for k, (a, b) in result.figures.items()},
-        files={k: move(p) for k, p in result.files.items()},
-    )
+    return moved_outputs(result, staging, out)

@@ -22,7 +22,7 @@ from gazelog.annotate.streams import PoseTrack, read_session_streams
 from gazelog.errors import InvalidDataError, NotFoundError
 from gazelog.formats.reader import DatasetReader
 from gazelog.parallel import Progress, no_progress
-from gazelog.timebase import nearest_index
+from gazelog.timebase import values_at
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -69,18 +69,10 @@ def frame_cues(
 
 def head_at(head: PoseTrack | None, t_ns: IntArray) -> FloatArray:
     """The head's orientation at ``t_ns`` (nearest sample; NaN where tracking was lost)."""
-    out = np.full((len(t_ns), 4), np.nan)
-    if head is None or len(t_ns) == 0:
-        return out
+    if head is None:
+        return np.full((len(t_ns), 4), np.nan)
     ok = np.all(np.isfinite(head.rotation_xyzw), axis=1)
-    if not ok.any():
-        return out
-    ht, hq = head.t_ns[ok], head.rotation_xyzw[ok]
-    idx = nearest_index(ht, t_ns)
-    period = int(np.median(np.diff(ht))) if len(ht) > 1 else 0
-    near = np.abs(ht[idx] - t_ns) <= 2 * period
-    out[near] = hq[idx[near]]
-    return out
+    return values_at(head.t_ns[ok], head.rotation_xyzw[ok], t_ns, periods=2.0)
 
 
 def rotation_since_deg(q: FloatArray, ref: npt.NDArray[np.float64]) -> FloatArray:
@@ -117,7 +109,7 @@ def load_handover_data(
         if not mine:
             continue
         streams = read_session_streams(ds, info)
-        for seg in segment_session(ds, info, mine, streams.poses):
+        for seg in segment_session(ds, info, mine, streams):
             f = mine[seg.participant]
             i0, i1 = np.searchsorted(f.t_ns, [seg.start_ns, seg.stop_ns])
             t = f.t_ns[i0:i1]

@@ -10,9 +10,7 @@ import pandas as pd
 from gazelog.analysis import paper000 as P
 from gazelog.analysis.cue_shares import statistics_markdown
 from gazelog.analysis.handover import HandoverAnalysis, segmentation_summary
-from gazelog.report import Check, Figure, KeyValues, Paragraph, Section, Table, markdown_table
-
-_MARK = {True: "✓", False: "✗", None: "–"}
+from gazelog.report import MARKS, Check, Figure, KeyValues, Paragraph, Section, Table, markdown_table
 
 
 def _table_i(a: HandoverAnalysis) -> pd.DataFrame:
@@ -90,7 +88,7 @@ def summary_markdown(a: HandoverAnalysis) -> str:
     parts.append("\n## Statistics (Section II-C)\n")
     parts.append(statistics_markdown(a.statistics))
     parts.append("\n## The paper's findings on these data\n")
-    parts += [f"- {_MARK[f.holds]} {f.statement}: {f.detail}" for f in a.findings]
+    parts += [f"- {MARKS[f.holds]} {f.statement}: {f.detail}" for f in a.findings]
     if a.segmentation is not None:
         parts.append("\n## Segmentation against the simulator's true segments (ms)\n")
         parts.append(markdown_table(segmentation_summary(a.segmentation), "{:.0f}"))

@@ -59,10 +59,6 @@ class HapticRobot:
     library: TrajectoryLibrary
     obstacles: ur5.Obstacles
 
-    def to_base(self, p_world: npt.ArrayLike) -> FloatArray:
-        out: FloatArray = (np.asarray(p_world, dtype=np.float64) - self.base_origin_m) @ self.base_rotation
-        return out
-
     def to_world(self, p_base: npt.ArrayLike) -> FloatArray:
         out: FloatArray = np.asarray(p_base, dtype=np.float64) @ self.base_rotation.T + self.base_origin_m
         return out

@@ -36,12 +36,12 @@ from gazelog.analysis.intention import (
     run_strategy,
 )
 from gazelog.analysis.ur5_trajectory import RobotTimeline, simulate_goals
-from gazelog.annotate.streams import read_session_streams, read_trials
+from gazelog.annotate.streams import read_session_streams
 from gazelog.errors import InvalidDataError
 from gazelog.formats.kinds import StreamKind
 from gazelog.formats.reader import DatasetReader
 from gazelog.haptic_scene import HAPTIC_SCENE_ATTACHMENT, HapticScene, parse_haptic_scene
-from gazelog.timebase import nearest_index
+from gazelog.timebase import values_at
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -93,18 +93,6 @@ def session_scene(ds: DatasetReader, session: str) -> HapticScene:
     return parse_haptic_scene(data, where=f"{ds.root}: session {session!r} attachment {HAPTIC_SCENE_ATTACHMENT}")
 
 
-def _at(t_src: npt.NDArray[np.int64], values: FloatArray, t: npt.NDArray[np.int64]) -> FloatArray:
-    """``values`` at the times ``t`` (nearest sample; NaN beyond one median period)."""
-    out = np.full((len(t), values.shape[1]), np.nan)
-    if len(t_src) == 0:
-        return out
-    j = nearest_index(t_src, t)
-    period = int(np.median(np.diff(t_src))) if len(t_src) > 1 else 0
-    ok = np.abs(t_src[j] - t) <= period
-    out[ok] = values[j[ok]]
-    return out
-
-
 def read_replay_trials(
     ds: DatasetReader, scene: HapticScene, sessions: Sequence[str] | None = None
 ) -> list[ReplayTrial]:
@@ -113,8 +101,9 @@ def read_replay_trials(
     for info in ds.sessions:
         if sessions is not None and info.id not in sessions:
             continue
-        poses = read_session_streams(ds, info).poses
-        for p, trials in read_trials(ds, info).items():
+        streams = read_session_streams(ds, info)
+        poses = streams.poses
+        for p, trials in streams.trials.items():
             hand, head = poses.get(f"{p}/right_hand") or poses.get(f"{p}/left_hand"), poses.get(f"{p}/head")
             if hand is None or head is None or not any(s.id == f"{p}/gaze_ray" for s in info.streams):
                 missing = [x for x, v in (("hand", hand), ("head", head)) if v is None] or ["gaze_ray"]
@@ -138,8 +127,8 @@ def read_replay_trials(
                 if len(t) < 2:
                     continue
                 h = hand.position_m[m]
-                gz = _at(gt, g, t)
-                ax = _at(head.t_ns, axes, t)
+                gz = values_at(gt, g, t)
+                ax = values_at(head.t_ns, axes, t)
                 samples = SampleArrays(t, h, gz[:, :3], gz[:, 3:], ax[:, :3], ax[:, 3:])
                 start = _nearest(scene, h[0])
                 desired = tr.object_name if tr.object_name in scene.target_ids else _nearest(scene, h[-1])

@@ -11,7 +11,7 @@ and ``summary.md``. The folder is built under a temporary name and renamed into 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -23,11 +23,11 @@ from gazelog.analysis.finding import Finding
 from gazelog.analysis.haptic_robot import HapticRobot, build_robot
 from gazelog.analysis.replay import TrialRun, read_replay_trials, run_replay, session_scene
 from gazelog.analysis.replay_sim import SimSummary, simulate_runs
-from gazelog.atomic import staged_folder
+from gazelog.atomic import moved_outputs, staged_folder
 from gazelog.errors import InvalidDataError, UsageError
 from gazelog.formats.reader import DatasetReader
 from gazelog.parallel import Progress, no_progress
-from gazelog.report import markdown_table
+from gazelog.report import MARKS, markdown_table
 
 ROBOT_MODES = ("kinematic", "sim")
 #: Fewer trials than this decide none of the paper's findings (the paper has 38).
@@ -219,18 +219,7 @@ def analyze_replay(
             render=render,
         )
 
-    def move(p: Path) -> Path:
-        return out / p.relative_to(staging)
-
-    return replace(
-        result,
-        out=out,
-        figures={k: (move(a), move(b)) for k, (a, b) in result.figures.items()},
-        files={k: move(p) for k, p in result.files.items()},
-    )
-
-
-_MARK = {True: "✓", False: "✗", None: "–"}
+    return moved_outputs(result, staging, out)
 
 
 def summary_markdown(a: ReplayAnalysis) -> str:
@@ -255,7 +244,7 @@ def summary_markdown(a: ReplayAnalysis) -> str:
             f"mm median, {s.max_final_error_mm:.3f} mm max; contacts: {', '.join(s.contacts) or 'none'}\n"
         )
     parts.append("\n## The paper's findings on these data\n")
-    parts += [f"- {_MARK[f.holds]} {f.statement}: {f.detail}" for f in a.findings]
+    parts += [f"- {MARKS[f.holds]} {f.statement}: {f.detail}" for f in a.findings]
     parts.append("\n## Figures\n")
     parts += [f"- [{k}]({png.name}) ([SVG]({svg.name}))" for k, (png, svg) in a.figures.items()]
     return "\n".join(parts) + "\n"

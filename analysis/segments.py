@@ -36,7 +36,7 @@ import numpy.typing as npt
 from gazelog.annotate.carry import hand_speed
 from gazelog.annotate.scene_file import SCENE_ATTACHMENT, SceneModel
 from gazelog.annotate.store import CARRIES_STREAM
-from gazelog.annotate.streams import PoseTrack, TrialSpan, read_session_streams, read_trials
+from gazelog.annotate.streams import PoseTrack, SessionStreams, TrialSpan, read_session_streams
 from gazelog.cues import GazeCue
 from gazelog.formats.kinds import StreamKind
 from gazelog.formats.manifest import SessionInfo
@@ -182,7 +182,10 @@ def cup_runs(frames: FrameCues, cues: frozenset[str]) -> list[tuple[int, int]]:
 
 def fixation_start(frames: FrameCues, cues: frozenset[str], anchor_ns: int) -> int | None:
     """The start of the cup fixation for a manipulation whose window starts at ``anchor_ns``."""
-    runs = cup_runs(frames, cues)
+    return _run_start(cup_runs(frames, cues), anchor_ns)
+
+
+def _run_start(runs: Sequence[tuple[int, int]], anchor_ns: int) -> int | None:
     before = [a for a, _ in runs if anchor_ns - LOOKBACK_NS <= a <= anchor_ns]
     if before:
         return before[-1]
@@ -217,7 +220,10 @@ def move_onsets(hand: PoseTrack | None) -> IntArray:
 def hand_release(hand: PoseTrack | None, t_ns: int) -> int | None:
     """When the hand holding the cup at ``t_ns`` moves away: the onset of its first move that
     gets going from ``t_ns - REST_MARGIN_NS`` on, within :data:`RELEASE_SEARCH_NS`."""
-    moves = move_onsets(hand)
+    return _release(move_onsets(hand), t_ns)
+
+
+def _release(moves: IntArray, t_ns: int) -> int | None:
     later = moves[(moves[:, 0] >= t_ns - REST_MARGIN_NS) & (moves[:, 0] < t_ns + RELEASE_SEARCH_NS)]
     return int(later[0, 1]) if len(later) else None
 
@@ -226,16 +232,47 @@ def reach_onset(hand: PoseTrack | None, t_ns: int) -> int | None:
     """When the hand started the reach that brought it to the cup it takes at ``t_ns``: the
     onset of its last move started before ``t_ns - REST_MARGIN_NS`` (so not the move away with
     the cup itself), within :data:`LOOKBACK_NS`."""
-    moves = move_onsets(hand)
+    return _reach(move_onsets(hand), t_ns)
+
+
+def _reach(moves: IntArray, t_ns: int) -> int | None:
     before = moves[(moves[:, 1] < t_ns - REST_MARGIN_NS) & (moves[:, 1] >= t_ns - LOOKBACK_NS)]
     return int(before[-1, 1]) if len(before) else None
 
 
-def _end(carry: CarryEvent | None, hand: PoseTrack | None, fallback: int) -> tuple[int, Bound]:
-    if carry is None:
-        return fallback, Bound.TRIAL
-    released = hand_release(hand, carry.stop_ns)
-    return (released, Bound.HAND) if released is not None else (carry.stop_ns, Bound.CARRY)
+class _Person:
+    """One participant's labelled frames and hand, their cup runs and hand moves computed once
+    for all of the session's manipulations (each is a pass over the whole recording)."""
+
+    def __init__(self, frames: FrameCues, hand: PoseTrack | None) -> None:
+        self.frames, self.hand = frames, hand
+        self._runs: dict[frozenset[str], list[tuple[int, int]]] = {}
+        self._moves: IntArray | None = None
+
+    def fixation_start(self, action: Action, anchor_ns: int) -> int | None:
+        cues = CUP_CUES[action]
+        if cues not in self._runs:
+            self._runs[cues] = cup_runs(self.frames, cues)
+        return _run_start(self._runs[cues], anchor_ns)
+
+    @property
+    def moves(self) -> IntArray:
+        if self._moves is None:
+            self._moves = move_onsets(self.hand)
+        return self._moves
+
+    def end(self, carry: CarryEvent | None, fallback: int) -> tuple[int, Bound]:
+        if carry is None:
+            return fallback, Bound.TRIAL
+        released = _release(self.moves, carry.stop_ns)
+        return (released, Bound.HAND) if released is not None else (carry.stop_ns, Bound.CARRY)
+
+    def reach_onset(self, t_ns: int) -> int | None:
+        return _reach(self.moves, t_ns)
+
+
+def _people(frames: Mapping[str, FrameCues], hands: Mapping[str, PoseTrack] | None) -> dict[str, _Person]:
+    return {p: _Person(f, (hands or {}).get(p)) for p, f in frames.items()}
 
 
 def hand_tracks(poses: Mapping[str, PoseTrack], participants: Sequence[str]) -> dict[str, PoseTrack]:
@@ -270,17 +307,19 @@ def segment_trials(
 ) -> list[Segment]:
     """One segment per trial of a known action whose participant has labelled frames."""
     out = []
+    people = _people(frames, hands)
     for who, spans in sorted(trials.items()):
-        if who not in frames:
+        if who not in people:
             continue
+        person = people[who]
         for tr in spans:
             try:
                 action = Action(tr.action)
             except ValueError:
                 continue
             carry = _carry_for(tr, who, carries)
-            stop, stop_from = _end(carry, (hands or {}).get(who), tr.stop_ns)
-            start = fixation_start(frames[who], CUP_CUES[action], tr.start_ns)
+            stop, stop_from = person.end(carry, tr.stop_ns)
+            start = person.fixation_start(action, tr.start_ns)
             start_from = Bound.LABELS
             if start is None or start >= stop:
                 start, start_from = tr.start_ns, Bound.TRIAL
@@ -317,13 +356,15 @@ def segment_carries(
     starts from a table and ends with a put-down is a pick-and-place. A cup's condition comes
     from ``conditions`` (the scene model's cups, by name), else it is ``""``."""
     out = []
+    people = _people(frames, hands)
     by_cup: dict[str, list[CarryEvent]] = {}
     for c in carries:
         by_cup.setdefault(c.cup, []).append(c)
     for cup, stints in sorted(by_cup.items()):
         for k, c in enumerate(stints):
-            if c.participant not in frames:
+            if c.participant not in people:
                 continue
+            person = people[c.participant]
             prev = stints[k - 1] if k > 0 and not stints[k - 1].put_down else None
             received = prev is not None and prev.participant != c.participant
             passed_on = not c.put_down and k + 1 < len(stints) and stints[k + 1].participant != c.participant
@@ -335,11 +376,11 @@ def segment_carries(
                 # The cup is fixated before the hand reaches for it: anchor on the reach's onset, which
                 # ends at the grasp (the carry's start; a reception's is when it takes the cup).
                 taken = prev.stop_ns if action is Action.RECEPTION and prev is not None else c.start_ns
-                reach = reach_onset((hands or {}).get(c.participant), taken)
+                reach = person.reach_onset(taken)
                 anchor = reach if reach is not None else taken
-                start = fixation_start(frames[c.participant], CUP_CUES[action], anchor)
+                start = person.fixation_start(action, anchor)
                 start_from = Bound.LABELS
-                stop, stop_from = _end(c, (hands or {}).get(c.participant), c.stop_ns)
+                stop, stop_from = person.end(c, c.stop_ns)
                 if start is None or start >= stop:
                     start, start_from = c.start_ns, Bound.CARRY
                 trial_id = f"{session}-{cup}-{k + 1}"
@@ -361,15 +402,16 @@ def segment_carries(
 
 
 def segment_session(
-    ds: DatasetReader, info: SessionInfo, frames: Mapping[str, FrameCues], poses: Mapping[str, PoseTrack] | None = None
+    ds: DatasetReader, info: SessionInfo, frames: Mapping[str, FrameCues], streams: SessionStreams | None = None
 ) -> list[Segment]:
-    """The session's segments: from its trials when it has any, else from its carries."""
+    """The session's segments: from its trials when it has any, else from its carries
+    (``streams``: the session's poses and trials, when the caller has read them already)."""
     carries = read_carries(ds, info)
-    if poses is None:
-        poses = read_session_streams(ds, info).poses
-    hands = hand_tracks(poses, info.participants)
+    if streams is None:
+        streams = read_session_streams(ds, info)
+    hands = hand_tracks(streams.poses, info.participants)
     conditions = scene_conditions(ds, info)
-    trials = read_trials(ds, info)
+    trials = streams.trials
     if any(trials.values()):
         return segment_trials(info.id, trials, carries, frames, hands, conditions=conditions)
     return segment_carries(info.id, carries, frames, hands, conditions=conditions)

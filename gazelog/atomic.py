@@ -7,15 +7,18 @@ as it was. :func:`staged_folder` does the same for a whole output folder.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from gazelog.errors import UsageError
+
+T = TypeVar("T")
 
 
 def _tmp(path: Path) -> Path:
@@ -78,3 +81,15 @@ def staged_folder(out: str | Path, *, overwrite: bool = False) -> Iterator[Path]
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+
+
+def moved_outputs(result: T, old: Path, new: Path) -> T:
+    """An analysis result (a dataclass with ``out``, ``figures`` {name: (png, svg)} and
+    ``files`` {name: path}) built in the staged folder ``old``, with its paths under ``new``."""
+
+    def move(p: Path) -> Path:
+        return new / p.relative_to(old)
+
+    figures = {k: (move(a), move(b)) for k, (a, b) in getattr(result, "figures").items()}  # noqa: B009
+    files = {k: move(p) for k, p in getattr(result, "files").items()}  # noqa: B009
+    return dataclasses.replace(result, out=new, figures=figures, files=files)  # type: ignore[type-var]

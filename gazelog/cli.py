@@ -377,11 +377,12 @@ def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
         )
     r = result.replay_analysis
     if r is not None:
-        decided = [f for f in r.findings if f.holds is not None]
+        from gazelog.cli_analyze import decided_findings
+
         sim = f"; MuJoCo at {r.sim.real_time_factor:.0f}x real time" if r.sim is not None else ""
         out.print(
             f"strategy replay ({r.results[r.results['sweep'] == 'main']['trial_id'].nunique()} reaches): "
-            f"{sum(1 for f in decided if f.holds)} of {len(decided)} decided findings of paper 001 hold{sim} "
+            f"{decided_findings(r.findings, '001')}{sim} "
             f"(tables and figures in {r.out})",
             markup=False,
             highlight=False,

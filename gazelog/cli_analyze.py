@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
+
+if TYPE_CHECKING:
+    from gazelog.analysis.finding import Finding
 
 
 def add_parsers(sub: Any) -> None:
@@ -38,11 +42,16 @@ def add_parsers(sub: Any) -> None:
     r.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
 
 
+def decided_findings(findings: Sequence[Finding], paper: str) -> str:
+    """``"7 of 9 decided findings of paper 000 hold"``: the findings the data could decide."""
+    decided = [f for f in findings if f.holds is not None]
+    return f"{sum(1 for f in decided if f.holds)} of {len(decided)} decided findings of paper {paper} hold"
+
+
 def findings_line(result: Any) -> str:
-    """``"7 of 10 of paper 000's findings hold"``, saying how many the data could not decide."""
-    decided = [f for f in result.findings if f.holds is not None]
-    text = f"{sum(1 for f in decided if f.holds)} of {len(decided)} decided findings of paper 000 hold"
-    undecided = len(result.findings) - len(decided)
+    """The handover analysis's :func:`decided_findings`, saying how many the data could not decide."""
+    undecided = sum(1 for f in result.findings if f.holds is None)
+    text = decided_findings(result.findings, "000")
     return text + (f" ({undecided} undecided: too few handovers)" if undecided else "")
 
 
@@ -104,10 +113,8 @@ def _replay(args: argparse.Namespace, out: Console, bar: Any) -> int:
             markup=False,
             highlight=False,
         )
-    decided = [f for f in a.findings if f.holds is not None]
     out.print(
-        f"{sum(1 for f in decided if f.holds)} of {len(decided)} decided findings of paper 001 hold; "
-        f"tables, figures and summary in {a.out}",
+        f"{decided_findings(a.findings, '001')}; tables, figures and summary in {a.out}",
         markup=False,
         highlight=False,
         soft_wrap=True,

@@ -321,6 +321,10 @@ def write_report(
     return write_text(path, text)
 
 
+#: How a check or a yes/no cell reads in text: held, failed, not decided.
+MARKS = {True: "✓", False: "✗", None: "–"}
+
+
 def markdown_table(frame: pd.DataFrame, floats: str = "{:.1f}") -> str:
     """``frame`` as a GitHub markdown table (for the ``summary.md`` beside a report): floats in
     ``floats``, NaN and None as "–", booleans as ✓ / ✗."""
@@ -332,7 +336,7 @@ def markdown_table(frame: pd.DataFrame, floats: str = "{:.1f}") -> str:
             if v is None or (isinstance(v, float) and math.isnan(v)):
                 cells.append("–")
             elif isinstance(v, bool | np.bool_):
-                cells.append("✓" if v else "✗")
+                cells.append(MARKS[bool(v)])
             elif isinstance(v, float):
                 cells.append(floats.format(v))
             else:

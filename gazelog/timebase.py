@@ -128,6 +128,21 @@ def frame_samples(frame_t_ns: IntArray, sample_t_ns: IntArray) -> IntArray:
     return out
 
 
+def values_at(
+    sample_t_ns: IntArray, values: npt.NDArray[np.float64], t_ns: IntArray, *, periods: float = 1.0
+) -> npt.NDArray[np.float64]:
+    """Rows of ``values`` (one per sorted sample time) at the times ``t_ns``: the nearest
+    sample's, NaN where it is more than ``periods`` median sample periods away (a gap)."""
+    out = np.full((len(t_ns), values.shape[1]), np.nan)
+    if len(sample_t_ns) == 0 or len(t_ns) == 0:
+        return out
+    j = nearest_index(sample_t_ns, t_ns)
+    period = int(np.median(np.diff(sample_t_ns))) if len(sample_t_ns) > 1 else 0
+    near = np.abs(sample_t_ns[j] - t_ns) <= periods * period
+    out[near] = values[j[near]]
+    return out
+
+
 def ns_to_iso(t_ns: int) -> str:
     """ISO-8601 UTC text of a Unix-epoch nanosecond time, with nanosecond digits."""
     sec, ns = divmod(int(t_ns), NS_PER_S)
