@@ -35,7 +35,7 @@ LEAD_BEFORE_NS = 500_000_000
 LEAD_AFTER_NS = 1_000_000_000
 
 
-def _samples(sc: SegmentCues, bins: int) -> npt.NDArray[np.int64] | None:
+def bin_samples(sc: SegmentCues, bins: int) -> npt.NDArray[np.int64] | None:
     """Indices into the segment's frames at the bin centres, or None for a segment without frames."""
     if len(sc.t_ns) == 0:
         return None
@@ -58,7 +58,7 @@ def _grid(
     picked = []
     for sc in segments:
         if sc.segment.action is Action.HANDOVER and sc.segment.condition == condition:
-            idx = _samples(sc, bins)
+            idx = bin_samples(sc, bins)
             if idx is not None:
                 picked.append(values(sc)[idx])
     return np.stack(picked) if picked else None

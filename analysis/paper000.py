@@ -70,3 +70,21 @@ FINDINGS: Mapping[str, str] = {
     "face_later_narrower_when_full": "the fuller the cup, the later and narrower the Face's bell curve (Fig. 3)",
     "eyes_lead_head": "the eyes switch fixation sooner than the head moves (Fig. 4)",
 }
+
+#: Section III-C: the ESN's accuracy in 3-fold cross-validation, mean and std (fractions).
+ESN_TRAIN_ACCURACY = (0.95, 0.02)
+ESN_TEST_ACCURACY = (0.72, 0.085)
+#: "It is provided around 20 % of the sequence at the beginning" before its outputs count.
+ESN_WARMUP_PCT = 20.0
+#: "60 % or more for the three cup conditions, at around 90 % completion of the handover".
+ESN_LATE_PCT = 90.0
+ESN_LATE_ACCURACY = 0.60
+
+#: The findings of Section III the ESN experiment checks, by key.
+ESN_FINDINGS: Mapping[str, str] = {
+    "twice_chance": "the ESN classifies unseen handovers at more than twice the chance level (1/3) (72 % ± 8.5 %)",
+    "eyes_over_head": "eye-gaze cues classify the fill level better than head orientation (Section III-A)",
+    "late_accuracy": "at about 90 % of the handover the accuracy is 60 % or more for all three conditions (Fig. 6)",
+    "full_first": "full cups are detected soonest: their accuracy rises first (Fig. 6)",
+    "starts_full": "in the beginning the ESN classifies the handovers as full cups (Fig. 5)",
+}

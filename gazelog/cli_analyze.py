@@ -40,6 +40,20 @@ def add_parsers(sub: Any) -> None:
     r.add_argument("--render", action="store_true", help="draw the setup to setup.png (offscreen, MUJOCO_GL=egl)")
     r.add_argument("--session", action="append", default=[], help="only this session (repeatable)")
     r.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
+    e = asub.add_parser("esn", help="paper 000: an Echo State Network classifies the cup's fill level from gaze cues")
+    e.add_argument("dataset", type=Path)
+    e.add_argument("--out", type=Path, required=True, help="output folder (absent or empty)")
+    e.add_argument(
+        "--grid", choices=("small", "paper"), default="small", help="search space (paper: 576 configurations)"
+    )
+    e.add_argument(
+        "--labels",
+        default="auto",
+        help="label source: auto, truth, an annotator's name, or 'effective' (manual > imported > auto)",
+    )
+    e.add_argument("--seed", type=int, default=0, help="seed of the reservoirs and the fold splits")
+    e.add_argument("--session", action="append", default=[], help="only this session (repeatable)")
+    e.add_argument("--overwrite", action="store_true", help="replace a non-empty output folder")
 
 
 def decided_findings(findings: Sequence[Finding], paper: str) -> str:
@@ -58,6 +72,8 @@ def findings_line(result: Any) -> str:
 def run_analyze(args: argparse.Namespace, out: Console, bar: Any) -> int:
     if args.analysis == "replay":
         return _replay(args, out, bar)
+    if args.analysis == "esn":
+        return _esn(args, out, bar)
     from gazelog.analysis.handover import analyze_handover
 
     with bar.bar:
@@ -119,4 +135,32 @@ def _replay(args: argparse.Namespace, out: Console, bar: Any) -> int:
         highlight=False,
         soft_wrap=True,
     )
+    return 0
+
+
+def esn_line(a: Any) -> str:
+    """One line on the ESN experiment: its test accuracy per input, or why it did not run."""
+    if a.experiment is None:
+        return f"ESN not run: {a.why}"
+    acc = {r["input"]: r for r in a.accuracy.to_dict("records")}
+    parts = [f"{k} {100 * r['test_mean']:.1f} ± {100 * r['test_std']:.1f} %" for k, r in acc.items()]
+    return "ESN test accuracy (paper 72 ± 8.5 %): " + ", ".join(parts)
+
+
+def _esn(args: argparse.Namespace, out: Console, bar: Any) -> int:
+    from gazelog.analysis.esn_analysis import analyze_esn
+
+    with bar.bar:
+        a = analyze_esn(
+            args.dataset,
+            args.out,
+            labels=args.labels,
+            grid=args.grid,
+            sessions=args.session or None,
+            seed=args.seed,
+            overwrite=args.overwrite,
+            progress=bar,
+        )
+    for line in (esn_line(a), f"{decided_findings(a.findings, '000')} (ESN); tables, figures and model in {a.out}"):
+        out.print(line, markup=False, highlight=False, soft_wrap=True)
     return 0

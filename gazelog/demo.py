@@ -7,7 +7,8 @@ world-video frame of the handover dataset with its gaze cue automatically, impor
 simulator's true cues as a second label source and score one against the other
 (``labels/``); validate the datasets; evaluate the synchronisation against the truth and write
 its report and figure (``sync/``); analyse the handover study as paper 000 does
-(``analysis/handover/``); and write ``report.html`` with every figure and table, the papers'
+(``analysis/handover/``); classify the handovers' fill level from their gaze cues with paper 000's
+Echo State Network (``analysis/esn/``); and write ``report.html`` with every figure and table, the papers'
 numbers beside ours; replay the haptic study through paper 001's three strategies and a UR5
 simulated in MuJoCo (``analysis/replay/``). At ``scale="paper"`` the datasets are converted without the world-video
 images (``--video none``: the labels and analyses need the frames' times, not their pixels),
@@ -26,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gazelog.analysis.esn_analysis import EsnAnalysis
 from gazelog.analysis.handover import HandoverAnalysis
 from gazelog.analysis.replay_analysis import ReplayAnalysis
 from gazelog.annotate.compare import Comparison
@@ -67,6 +69,8 @@ class DemoResult:
     handover_analysis: HandoverAnalysis | None = None
     #: ``gazelog analyze replay`` of the haptic dataset, the robot executed in MuJoCo.
     replay_analysis: ReplayAnalysis | None = None
+    #: ``gazelog analyze esn`` of the handover dataset (the paper grid at paper scale).
+    esn_analysis: EsnAnalysis | None = None
     report: Path | None = None
     #: Wall-clock seconds per stage, in the order they ran.
     timings: dict[str, float] = field(default_factory=dict)
@@ -128,6 +132,8 @@ def run_demo(
         evaluation, figure = _sync_stage(dataset, truth, out / "sync", progress)
     with timed("analyse handovers"):
         analysis = _analysis_stage(dataset, truth, out / "analysis" / "handover", progress)
+    with timed("classify fill levels (ESN)"):
+        esn = _esn_stage(dataset, out / "analysis" / "esn", "paper" if scale == "paper" else "small", seed, progress)
     with timed("replay strategies with the UR5 (MuJoCo)"):
         replay = _replay_stage(haptic_dataset, out / "analysis" / "replay", progress)
     result = DemoResult(
@@ -143,6 +149,7 @@ def run_demo(
         labels=labels,
         handover_analysis=analysis,
         replay_analysis=replay,
+        esn_analysis=esn,
         timings=timings,
     )
     return _with_report(result, scale, seed, progress)
@@ -152,6 +159,12 @@ def _analysis_stage(dataset: Path, truth: Path, folder: Path, progress: Progress
     from gazelog.analysis.handover import analyze_handover
 
     return analyze_handover(dataset, folder, labels="auto", truth=truth, progress=progress)
+
+
+def _esn_stage(dataset: Path, folder: Path, grid: str, seed: int, progress: Progress) -> EsnAnalysis:
+    from gazelog.analysis.esn_analysis import analyze_esn
+
+    return analyze_esn(dataset, folder, labels="auto", grid=grid, seed=seed, progress=progress)
 
 
 def _replay_stage(dataset: Path, folder: Path, progress: Progress) -> ReplayAnalysis:
@@ -173,6 +186,10 @@ def _with_report(result: DemoResult, scale: str, seed: int, progress: Progress) 
     extra: list[Section] = []
     if result.handover_analysis is not None:
         extra.append(handover_section(result.handover_analysis))
+    if result.esn_analysis is not None:
+        from gazelog.analysis.esn_report import esn_section
+
+        extra.append(esn_section(result.esn_analysis))
     if result.replay_analysis is not None:
         extra.append(replay_section(result.replay_analysis))
     report = write_demo_report(result, scale=scale, seed=seed, extra=tuple(extra))

@@ -177,6 +177,10 @@ def test_demo_converts_both_studies_and_refuses_to_overwrite(
         assert title in report
     assert "strategy replay (4 reaches): 0 of 0 decided findings of paper 001 hold; MuJoCo at" in printed
     assert (out / "analysis" / "replay" / "table_2.csv").is_file()
+    # The ESN stage: the small study has one handover per fill level, too few to cross-validate.
+    assert "ESN not run: stratified 3-fold cross-validation needs at least 3 handovers per condition" in printed
+    assert len(pd.read_csv(out / "analysis" / "esn" / "inputs.csv")) == 3
+    assert "Cup fill level from gaze cues: Echo State Network (paper 000, Section III)" in report
     images = re.findall(r'<img[^>]*src="([^"]+)"', report)
     assert len(images) >= 11
     assert all(src.startswith("data:image/png;base64,") for src in images)
