@@ -22,7 +22,7 @@ from matplotlib.patches import Rectangle
 from gazelog.analysis.cue_shares import CONDITIONS, FIG2_CUES, handovers
 from gazelog.atomic import save_png_svg
 
-CUE_COLOURS = {"cup": "#1f77b4", "other_hand": "#ff7f0e", "face": "#2ca02c"}
+CUE_COLOURS = {c.value: c.colour for c in FIG2_CUES}
 CONDITION_COLOURS = {"empty": "#9ecae1", "half": "#4292c6", "full": "#08519c"}
 
 

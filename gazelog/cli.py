@@ -65,6 +65,9 @@ def _parser() -> argparse.ArgumentParser:
     from gazelog.cli_analyze import add_parsers as add_analyze_parsers
 
     add_analyze_parsers(sub)
+    from gazelog.cli_annotate import add_parsers as add_annotate_parsers
+
+    add_annotate_parsers(sub)
 
     d = sub.add_parser("demo", help="the main job: simulate, write, validate and summarise a study")
     d.add_argument("--out", type=Path, default=Path("gazelog-demo"), help="output folder (default: ./gazelog-demo)")
@@ -128,6 +131,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from gazelog.cli_analyze import run_analyze
 
             return run_analyze(args, out, _Bar(err))
+        if args.command == "annotate":
+            from gazelog.cli_annotate import run_annotate
+
+            return run_annotate(args, out, err)
     except GazelogError as exc:
         # soft_wrap: one line per error, never a file path broken at the console width.
         err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
@@ -374,6 +381,13 @@ def _demo(args: argparse.Namespace, out: Console, err: Console) -> int:
             markup=False,
             highlight=False,
             soft_wrap=True,
+        )
+    e = result.esn_analysis
+    if e is not None:
+        from gazelog.cli_analyze import esn_line
+
+        out.print(
+            f"{esn_line(e)} (tables, figures and model in {e.out})", markup=False, highlight=False, soft_wrap=True
         )
     r = result.replay_analysis
     if r is not None:

@@ -47,6 +47,10 @@ def add_parsers(sub: Any) -> None:
     g.add_argument("--json", action="store_true")
     s = lsub.add_parser("sources", help="the label sources of a dataset and their frame counts")
     s.add_argument("dataset", type=Path)
+    c = lsub.add_parser("commit", help="write the annotation tool's journalled edits as manual label sources")
+    c.add_argument("dataset", type=Path)
+    c.add_argument("--annotator", action="append", default=[], help="only this annotator's layers (repeatable)")
+    c.add_argument("--session", action="append", default=[], help="only this session (repeatable)")
 
 
 def run_label(args: argparse.Namespace, out: Console, bar: Any) -> int:
@@ -56,7 +60,18 @@ def run_label(args: argparse.Namespace, out: Console, bar: Any) -> int:
         return _import(args, out)
     if args.label_command == "agreement":
         return _agreement(args, out)
+    if args.label_command == "commit":
+        return _commit(args, out)
     return _sources(args, out)
+
+
+def _commit(args: argparse.Namespace, out: Console) -> int:
+    from gazelog.annotation_tool.commit import commit_dataset
+    from gazelog.cli_annotate import print_commits
+
+    results = commit_dataset(args.dataset, annotators=args.annotator or None, sessions=args.session or None)
+    print_commits(results, out)
+    return 0
 
 
 def _auto(args: argparse.Namespace, out: Console, bar: Any) -> int:

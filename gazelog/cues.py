@@ -27,6 +27,11 @@ class GazeCue(enum.Enum):
         return _DISPLAY[self]
 
     @property
+    def colour(self) -> str:
+        """The cue's colour in every figure and in the annotation tool (``#rrggbb``)."""
+        return _COLOUR[self]
+
+    @property
     def hotkey(self) -> int:
         """1-9, in the paper's Table I order."""
         return list(GazeCue).index(self) + 1
@@ -42,6 +47,19 @@ _DISPLAY = {
     GazeCue.FINAL_POSITION: "Final Position",
     GazeCue.OUTLIER: "Outlier",
     GazeCue.NO_GAZE: "No Gaze",
+}
+
+#: Matplotlib's tab10 order, with Own Hand (counted as Cup in the analyses) a lighter blue.
+_COLOUR = {
+    GazeCue.CUP: "#1f77b4",
+    GazeCue.OWN_HAND: "#17becf",
+    GazeCue.FACE: "#2ca02c",
+    GazeCue.OTHER_HAND: "#ff7f0e",
+    GazeCue.OTHER_CUP: "#9467bd",
+    GazeCue.PUZZLE: "#8c564b",
+    GazeCue.FINAL_POSITION: "#e377c2",
+    GazeCue.OUTLIER: "#7f7f7f",
+    GazeCue.NO_GAZE: "#bcbd22",
 }
 
 CUE_VALUES = frozenset(c.value for c in GazeCue)

@@ -136,3 +136,20 @@ class ConversionError(GazelogError):
         self.session = session
         self.detail = detail
         super().__init__(f"session {session!r} failed to convert: {detail}", path=study_file)
+
+
+class ConflictError(GazelogError):
+    """A write to an annotation layer names a revision that is not the layer's current one
+    (another tab or process wrote first), or there is nothing to undo or redo.
+
+    ``expected`` is the revision the write was made against, ``found`` the layer's revision.
+    """
+
+    exit_code = 3
+
+    def __init__(self, what: str, *, expected: int, found: int, detail: str | None = None) -> None:
+        self.what = what
+        self.expected = expected
+        self.found = found
+        why = detail or f"made against revision {expected}, but it is at revision {found}"
+        super().__init__(f"{what}: {why}")

@@ -467,3 +467,16 @@ def browser_dom(page: Path, profile: Path) -> str:
     result = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
     assert result.returncode == 0, result.stderr[-2000:]
     return result.stdout
+
+
+@pytest.fixture
+def annotation_dataset(demo_run: DemoRun, tmp_path: Path) -> Path:
+    """A private copy of the small demo's handover dataset (world video with images, labels
+    ``auto`` and ``truth``), free to annotate and commit into. Files are hard links: every
+    dataset write replaces files by rename, so the shared originals are never changed."""
+    import os
+
+    assert demo_run.code == 0, demo_run.printed
+    dst = tmp_path / "dataset"
+    shutil.copytree(demo_run.out / "dataset", dst, copy_function=os.link)
+    return dst

@@ -54,6 +54,12 @@ def test_readme_python_examples_run(demo_run: DemoRun, monkeypatch: pytest.Monke
 
 def test_ci_runs_the_readme_test_command() -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    command = next(line for line in readme.splitlines() if line.endswith("&& pytest"))
-    assert command in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    block = readme.split("## Two commands", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    commands = [line for line in block.splitlines() if line.strip() and not line.startswith("#")]
+    # The second of the two commands is CI's script itself; the README spells out what it runs.
+    assert commands[1] == ".ci/run"
+    script = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    tests = next(line for line in script if line.endswith("&& pytest"))
+    assert f"`{tests}`" in readme.replace("\n", " ")
+    assert any("apt-get install" in line and "chromium" in line for line in script)
     assert os.access(ROOT / ".ci" / "run", os.X_OK)
