@@ -33,6 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from gazelog.analysis.esn import ESNClassifier, grid_search, stratified_folds
+from gazelog.analysis.esn_experiment import GRIDS
 from gazelog.analysis.esn_reservoir import Params, as_sequences, draw_reservoirs, sequence_features
 
 FloatArray = npt.NDArray[np.float64]
@@ -48,16 +49,8 @@ CONFIGS: tuple[dict[str, Any], ...] = (
     {"n_units": 500, "spectral_radius": 0.5, "sparsity": 0.2, "input_scaling": 1.0, "leak": 0.3, "ridge": 1e-1},
 )
 
-#: Seven hyperparameters at 2-4 values each (as the experiment's "paper" grid).
-PAPER_GRID: dict[str, tuple[Any, ...]] = {
-    "n_components": (5, 10, 20, 40),
-    "n_units": (100, 300),
-    "spectral_radius": (0.5, 0.9, 1.2),
-    "sparsity": (0.05, 0.2),
-    "input_scaling": (0.3, 1.0),
-    "ridge": (1e-3, 1e-1, 10.0),
-    "noise": (0.0, 1e-2),
-}
+#: The experiment's "paper" grid (gazelog analyze esn --grid paper).
+PAPER_GRID = GRIDS["paper"]
 
 
 def cue_sequences(rng: np.random.Generator) -> tuple[FloatArray, npt.NDArray[np.str_]]:

@@ -480,3 +480,52 @@ def annotation_dataset(demo_run: DemoRun, tmp_path: Path) -> Path:
     dst = tmp_path / "dataset"
     shutil.copytree(demo_run.out / "dataset", dst, copy_function=os.link)
     return dst
+
+
+class Served:
+    """``gazelog annotate DS --port 0 ...`` running in a subprocess (the annotation tool's real
+    server on loopback); the URL is its first stdout line."""
+
+    SESSION = "pair1_rep1"
+
+    def __init__(self, root: Path, *args: str) -> None:
+        import selectors
+        import subprocess
+        import sys
+
+        import httpx
+
+        command = [sys.executable, "-m", "gazelog", "annotate", str(root), "--port", "0", "--no-browser-hint", *args]
+        self.proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert self.proc.stdout is not None
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        ready = sel.select(timeout=90)
+        sel.close()
+        line = self.proc.stdout.readline() if ready else ""
+        if not line.startswith("http://127.0.0.1:"):
+            self.proc.kill()
+            _, err = self.proc.communicate()
+            raise AssertionError(f"server did not start: {line!r} {err[-3000:]}")
+        self.url = line.strip().rstrip("/")
+        self.port = int(self.url.rsplit(":", 1)[1])
+        self.origin = self.url
+        self.http = httpx.Client(base_url=self.url, timeout=30)
+
+    def api(self, participant: str = "p1") -> str:
+        return f"/api/sessions/{self.SESSION}/{participant}"
+
+    def post(self, path: str, body: dict[str, Any], **headers: str) -> Any:
+        return self.http.post(path, json=body, headers={"Origin": self.origin, **headers})
+
+    def layer(self, participant: str, annotator: str = "alice") -> dict[str, Any]:
+        r = self.http.get(f"{self.api(participant)}/labels", params={"annotator": annotator})
+        assert r.status_code == 200, r.text
+        layer: dict[str, Any] = r.json()["layer"]
+        return layer
+
+    def stop(self, sig: int = 15) -> tuple[int, str, str]:
+        self.http.close()
+        self.proc.send_signal(sig)
+        out, err = self.proc.communicate(timeout=120)
+        return self.proc.returncode, out, err

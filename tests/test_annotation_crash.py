@@ -4,54 +4,19 @@ journal never both write a revision."""
 
 from __future__ import annotations
 
-import selectors
 import signal
 import subprocess
 import sys
 from pathlib import Path
 from typing import Any
 
-import httpx
 import numpy as np
+from conftest import Served
 
 from gazelog.annotate.store import read_labels
 from gazelog.formats.reader import DatasetReader
 
 SESSION = "pair1_rep1"
-
-
-class Served:
-    """``gazelog annotate DS --port 0 ...`` in a subprocess; the URL is its first stdout line."""
-
-    def __init__(self, root: Path, *args: str) -> None:
-        command = [sys.executable, "-m", "gazelog", "annotate", str(root), "--port", "0", "--no-browser-hint", *args]
-        self.proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        assert self.proc.stdout is not None
-        sel = selectors.DefaultSelector()
-        sel.register(self.proc.stdout, selectors.EVENT_READ)
-        ready = sel.select(timeout=90)
-        sel.close()
-        line = self.proc.stdout.readline() if ready else ""
-        if not line.startswith("http://127.0.0.1:"):
-            self.proc.kill()
-            raise AssertionError(f"server did not start: {line!r} {self.proc.communicate()[1][-3000:]}")
-        self.url = line.strip().rstrip("/")
-        self.http = httpx.Client(base_url=self.url, timeout=30, headers={"Origin": self.url})
-
-    def post(self, participant: str, action: str, body: dict[str, Any]) -> httpx.Response:
-        return self.http.post(f"/api/sessions/{SESSION}/{participant}/{action}", json=body)
-
-    def layer(self, participant: str, annotator: str = "alice") -> dict[str, Any]:
-        r = self.http.get(f"/api/sessions/{SESSION}/{participant}/labels", params={"annotator": annotator})
-        assert r.status_code == 200, r.text
-        layer: dict[str, Any] = r.json()["layer"]
-        return layer
-
-    def stop(self, sig: int) -> tuple[int, str, str]:
-        self.http.close()
-        self.proc.send_signal(sig)
-        out, err = self.proc.communicate(timeout=120)
-        return self.proc.returncode, out, err
 
 
 def _gazelog(*args: str) -> subprocess.CompletedProcess[str]:
@@ -80,11 +45,11 @@ def test_acknowledged_edits_survive_sigkill_and_commit(annotation_dataset: Path)
     revision = {"p1": 0, "p2": 0}
     acked: dict[str, dict[str, Any]] = {}
     for p, a, b, cue in edits:
-        r = s.post(p, "edits", {"base_revision": revision[p], "start": a, "stop": b, "cue": cue})
+        r = s.post(f"{s.api(p)}/edits", {"base_revision": revision[p], "start": a, "stop": b, "cue": cue})
         assert r.status_code == 200, r.text
         revision[p] = r.json()["revision"]
         acked[p] = r.json()["layer"]
-    r = s.post("p1", "undo", {"base_revision": revision["p1"]})  # undoes the outlier frame
+    r = s.post(f"{s.api()}/undo", {"base_revision": revision["p1"]})  # undoes the outlier frame
     assert r.status_code == 200
     revision["p1"] = r.json()["revision"]
     acked["p1"] = r.json()["layer"]
@@ -102,7 +67,7 @@ def test_acknowledged_edits_survive_sigkill_and_commit(annotation_dataset: Path)
         assert layer["runs"] == acked[p]["runs"]
         assert (layer["can_undo"], layer["can_redo"], layer["pending"]) == (True, p == "p1", True)
     # The history goes on where it stopped: redo brings the outlier frame back.
-    r = s.post("p1", "redo", {"base_revision": revision["p1"]})
+    r = s.post(f"{s.api()}/redo", {"base_revision": revision["p1"]})
     assert r.status_code == 200
     assert [5, 6, "outlier"] in r.json()["layer"]["runs"]
     code, out, _ = s.stop(signal.SIGTERM)
@@ -144,13 +109,13 @@ def test_exit_commits_and_two_servers_share_one_journal(annotation_dataset: Path
     a = Served(root, "--annotator", "alice")
     b = Served(root, "--annotator", "alice", "--no-commit")
     body = {"base_revision": 0, "start": 10, "stop": 20, "cue": "face"}
-    ra = a.post("p1", "edits", body)
-    rb = b.post("p1", "edits", {**body, "cue": "cup"})
+    ra = a.post(f"{a.api()}/edits", body)
+    rb = b.post(f"{b.api()}/edits", {**body, "cue": "cup"})
     assert sorted([ra.status_code, rb.status_code]) == [200, 409]
     assert rb.json()["revision"] == 1
     # b sees a's edit and writes on top of it.
     assert b.layer("p1")["runs"] == [[10, 20, "face"]]
-    assert b.post("p1", "edits", {**body, "base_revision": 1, "start": 20, "stop": 25}).status_code == 200
+    assert b.post(f"{b.api()}/edits", {**body, "base_revision": 1, "start": 20, "stop": 25}).status_code == 200
     assert a.layer("p1")["runs"] == [[10, 25, "face"]]
     assert b.stop(signal.SIGTERM)[0] == 0
     code, out, err = a.stop(signal.SIGINT)

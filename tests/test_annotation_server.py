@@ -6,19 +6,16 @@ from __future__ import annotations
 
 import http.client
 import os
-import selectors
 import shutil
 import struct
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import cv2
-import httpx
 import numpy as np
 import pytest
+from conftest import Served
 
 from gazelog.annotate.agreement import agreement
 from gazelog.annotate.store import read_labels
@@ -27,41 +24,6 @@ from gazelog.formats.reader import DatasetReader
 
 SESSION = "pair1_rep1"
 STATIC = Path(__file__).parents[1] / "gazelog" / "annotation_tool" / "static"
-
-
-class Served:
-    """``gazelog annotate DS --port 0 ...`` running in a subprocess; the URL is its first stdout line."""
-
-    def __init__(self, root: Path, *args: str) -> None:
-        command = [sys.executable, "-m", "gazelog", "annotate", str(root), "--port", "0", "--no-browser-hint", *args]
-        self.proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        assert self.proc.stdout is not None
-        sel = selectors.DefaultSelector()
-        sel.register(self.proc.stdout, selectors.EVENT_READ)
-        ready = sel.select(timeout=90)
-        sel.close()
-        line = self.proc.stdout.readline() if ready else ""
-        if not line.startswith("http://127.0.0.1:"):
-            self.proc.kill()
-            _, err = self.proc.communicate()
-            raise AssertionError(f"server did not start: {line!r} {err[-3000:]}")
-        self.url = line.strip().rstrip("/")
-        self.port = int(self.url.rsplit(":", 1)[1])
-        self.origin = self.url
-        self.http = httpx.Client(base_url=self.url, timeout=30)
-
-    def api(self, participant: str = "p1") -> str:
-        return f"/api/sessions/{SESSION}/{participant}"
-
-    def post(self, path: str, body: dict[str, Any], **headers: str) -> httpx.Response:
-        h = {"Origin": self.origin, **headers}
-        return self.http.post(path, json=body, headers=h)
-
-    def stop(self, sig: int = 15) -> tuple[int, str, str]:
-        self.http.close()
-        self.proc.send_signal(sig)
-        out, err = self.proc.communicate(timeout=120)
-        return self.proc.returncode, out, err
 
 
 def raw_get(port: int, path: str) -> tuple[int, bytes]:
