@@ -67,8 +67,10 @@ def fig6_accuracy(curves: pd.DataFrame, out: Path) -> tuple[Path, Path]:
         ax.set_xlim(0, 100)
         ax.set_ylim(0, 100)
     axes[0].set_ylabel("accuracy (%)")
-    axes[0].legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    # Below the panels: inside, the legend hides the curves' ends, which is where they matter.
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     return save(fig, out, "fig6_esn_accuracy")
 
 
