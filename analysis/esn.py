@@ -24,10 +24,9 @@ from typing import Any, Self, TypeVar
 import numpy as np
 import numpy.typing as npt
 
+from gazelog.analysis.esn_params import PARAM_DEFAULTS, Params
 from gazelog.analysis.esn_reservoir import (
-    PARAM_DEFAULTS,
     FloatArray,
-    Params,
     Reservoir,
     Sequences,
     aligned_features,

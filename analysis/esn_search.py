@@ -17,11 +17,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from gazelog.analysis.esn_params import PARAM_DEFAULTS, Params
 from gazelog.analysis.esn_reservoir import (
-    PARAM_DEFAULTS,
     FloatArray,
     IntArray,
-    Params,
     as_sequences,
     dot,
     noise_generator,

@@ -34,7 +34,8 @@ import numpy.typing as npt
 
 from gazelog.analysis.esn import ESNClassifier, grid_search, stratified_folds
 from gazelog.analysis.esn_experiment import GRIDS
-from gazelog.analysis.esn_reservoir import Params, as_sequences, draw_reservoirs, sequence_features
+from gazelog.analysis.esn_params import Params
+from gazelog.analysis.esn_reservoir import as_sequences, draw_reservoirs, sequence_features
 
 FloatArray = npt.NDArray[np.float64]
 CLASSES = ("empty", "half", "full")

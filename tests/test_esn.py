@@ -14,8 +14,8 @@ import numpy.typing as npt
 import pytest
 
 from gazelog.analysis.esn import ESNClassifier, ESNStepper, Reservoir, reservoir_matrix
+from gazelog.analysis.esn_params import PARAM_DEFAULTS
 from gazelog.analysis.esn_reservoir import (
-    PARAM_DEFAULTS,
     aligned_features,
     as_sequences,
     draw_reservoirs,
