@@ -19,12 +19,12 @@ import pandas as pd
 
 from gazelog.analysis import esn_experiment as X
 from gazelog.analysis import esn_figures as G
-from gazelog.analysis.esn_data import EsnInputs, esn_inputs
+from gazelog.analysis.esn_data import HEAD_SCALE_DEG, EsnInputs, esn_inputs
 from gazelog.analysis.esn_findings import esn_findings, undecided_findings
 from gazelog.analysis.finding import Finding
 from gazelog.analysis.handover_data import load_handover_data
 from gazelog.analysis.handover_findings import findings_table
-from gazelog.atomic import moved_outputs, staged_folder
+from gazelog.atomic import moved_outputs, staged_folder, write_csv
 from gazelog.errors import UsageError
 from gazelog.formats.reader import DatasetReader
 from gazelog.parallel import Progress, no_progress
@@ -65,15 +65,10 @@ def inputs_table(inputs: EsnInputs) -> pd.DataFrame:
                 "start_ns": s.start_ns,
                 "stop_ns": s.stop_ns,
                 "cues": cues,
-                "head_max_deg": float(head.max() * 90.0),
+                "head_max_deg": float(head.max() * HEAD_SCALE_DEG),
             }
         )
     return pd.DataFrame(rows)
-
-
-def _csv(frame: pd.DataFrame, path: Path) -> Path:
-    frame.to_csv(path, index=False, float_format="%.6g")
-    return path
 
 
 def analyze(
@@ -89,7 +84,7 @@ def analyze(
 ) -> EsnAnalysis:
     """Every table, figure and the model into the folder ``out``."""
     out.mkdir(parents=True, exist_ok=True)
-    files = {"inputs": _csv(inputs_table(inputs), out / "inputs.csv")}
+    files = {"inputs": write_csv(inputs_table(inputs), out / "inputs.csv")}
     figures: dict[str, tuple[Path, Path]] = {}
     why = X.check_enough(inputs)
     empty = pd.DataFrame()
@@ -101,10 +96,10 @@ def analyze(
         acc, conf, curves = X.accuracy_table(exp), X.confusion_table(exp), X.per_step_accuracy(exp)
         found = esn_findings(exp, curves)
         files |= {
-            "grid": _csv(X.grid_table(exp), out / "grid_search.csv"),
-            "accuracy": _csv(acc, out / "accuracy.csv"),
-            "confusion": _csv(conf, out / "confusion.csv"),
-            "per_step": _csv(curves, out / "fig6_per_step_accuracy.csv"),
+            "grid": write_csv(X.grid_table(exp), out / "grid_search.csv"),
+            "accuracy": write_csv(acc, out / "accuracy.csv"),
+            "confusion": write_csv(conf, out / "confusion.csv"),
+            "per_step": write_csv(curves, out / "fig6_per_step_accuracy.csv"),
         }
         exp.model.save(out / "esn_eyes.npz")
         files["model"] = out / "esn_eyes.npz"
@@ -114,7 +109,7 @@ def analyze(
             "confusion": G.fig_confusion(conf, out),
             "eyes_vs_head": G.fig_eyes_vs_head(exp, out),
         }
-    files["findings"] = _csv(findings_table(found), out / "findings.csv")
+    files["findings"] = write_csv(findings_table(found), out / "findings.csv")
     result = EsnAnalysis(
         out,
         dataset,

@@ -72,13 +72,8 @@ def one_hot_cues(cue: npt.NDArray[np.str_]) -> FloatArray:
 
 def _held(values: FloatArray) -> FloatArray:
     """NaNs replaced by the last finite value before them (0 before the first)."""
-    out = values.copy()
-    last = 0.0
-    for i, v in enumerate(out):
-        if np.isfinite(v):
-            last = float(v)
-        else:
-            out[i] = last
+    idx = np.maximum.accumulate(np.where(np.isfinite(values), np.arange(len(values)), -1))
+    out: FloatArray = np.where(idx >= 0, values[np.maximum(idx, 0)], 0.0)
     return out
 
 

@@ -9,7 +9,7 @@ import pandas as pd
 from gazelog.analysis import paper000 as P
 from gazelog.analysis.esn_analysis import EsnAnalysis
 from gazelog.analysis.esn_data import EsnInput
-from gazelog.report import MARKS, Check, Figure, KeyValues, Paragraph, Section, Table, markdown_table
+from gazelog.report import MARKS, Check, Figure, KeyValues, Paragraph, Section, Table, markdown_table, plus_minus
 
 PARAMS = ("n_components", "n_units", "spectral_radius", "sparsity", "input_scaling", "ridge", "noise", "representation")
 SYMBOLS = {"n_components": "D", "n_units": "N", "spectral_radius": "ρ", "sparsity": "β", "input_scaling": "ω",
@@ -21,7 +21,7 @@ def _value(v: object) -> str:
 
 
 def _pct(mean: float, std: float) -> str:
-    return f"{100 * mean:.1f} ± {100 * std:.1f}"
+    return plus_minus(100 * mean, 100 * std, "{:.1f}")
 
 
 def accuracy_rows(a: EsnAnalysis) -> pd.DataFrame:

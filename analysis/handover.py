@@ -26,7 +26,7 @@ from gazelog.analysis.handover_data import HandoverData, load_handover_data
 from gazelog.analysis.handover_findings import findings, findings_table
 from gazelog.analysis.segments import Action
 from gazelog.annotate.compare import read_truth_trials
-from gazelog.atomic import moved_outputs, staged_folder
+from gazelog.atomic import moved_outputs, staged_folder, write_csv
 from gazelog.formats.reader import DatasetReader
 from gazelog.parallel import Progress, no_progress
 
@@ -107,10 +107,6 @@ def _per_action(table: pd.DataFrame) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
-def _csv(frame: pd.DataFrame, path: Path) -> Path:
-    frame.to_csv(path, index=False, float_format="%.6g")
-    return path
-
 
 def analyze(data: HandoverData, out: Path, *, truth: Path | None = None) -> HandoverAnalysis:
     """Every table and figure of the analysis from loaded segments, into the folder ``out``."""
@@ -125,22 +121,22 @@ def analyze(data: HandoverData, out: Path, *, truth: Path | None = None) -> Hand
     seg_err = segmentation_errors(segs, truth) if truth is not None and not segs.empty else None
     actions = _per_action(segs)
     files = {
-        "segments": _csv(segs, out / "segments.csv"),
-        "table_i": _csv(t1, out / "table1_cue_shares.csv"),
-        "actions": _csv(actions, out / "cue_shares_per_action.csv"),
-        "fig2": _csv(fig2, out / "fig2_cue_shares.csv"),
-        "durations": _csv(dur, out / "fig2_durations.csv"),
-        "statistics": _csv(stats_table, out / "statistics.csv"),
-        "evolution": _csv(evo, out / "fig3_cue_evolution.csv"),
-        "head": _csv(head, out / "fig4_head_rotation.csv"),
-        "lead": _csv(lead, out / "fig4_eye_head_lead.csv"),
-        "findings": _csv(findings_table(found), out / "findings.csv"),
+        "segments": write_csv(segs, out / "segments.csv"),
+        "table_i": write_csv(t1, out / "table1_cue_shares.csv"),
+        "actions": write_csv(actions, out / "cue_shares_per_action.csv"),
+        "fig2": write_csv(fig2, out / "fig2_cue_shares.csv"),
+        "durations": write_csv(dur, out / "fig2_durations.csv"),
+        "statistics": write_csv(stats_table, out / "statistics.csv"),
+        "evolution": write_csv(evo, out / "fig3_cue_evolution.csv"),
+        "head": write_csv(head, out / "fig4_head_rotation.csv"),
+        "lead": write_csv(lead, out / "fig4_eye_head_lead.csv"),
+        "findings": write_csv(findings_table(found), out / "findings.csv"),
     }
     (out / "statistics.md").write_text(C.statistics_markdown(stats_table), encoding="utf-8")
     files["statistics_md"] = out / "statistics.md"
     if seg_err is not None:
-        files["segmentation"] = _csv(seg_err, out / "segmentation_vs_truth.csv")
-        files["segmentation_summary"] = _csv(segmentation_summary(seg_err), out / "segmentation_summary.csv")
+        files["segmentation"] = write_csv(seg_err, out / "segmentation_vs_truth.csv")
+        files["segmentation_summary"] = write_csv(segmentation_summary(seg_err), out / "segmentation_summary.csv")
     figures = {
         "table_i": G.fig_table_i(segs, out),
         "fig2": G.fig2_shares(fig2, dur, out),

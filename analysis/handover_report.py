@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import pandas as pd
@@ -10,7 +9,7 @@ import pandas as pd
 from gazelog.analysis import paper000 as P
 from gazelog.analysis.cue_shares import statistics_markdown
 from gazelog.analysis.handover import HandoverAnalysis, segmentation_summary
-from gazelog.report import MARKS, Check, Figure, KeyValues, Paragraph, Section, Table, markdown_table
+from gazelog.report import MARKS, Check, Figure, KeyValues, Paragraph, Section, Table, markdown_table, plus_minus
 
 
 def _table_i(a: HandoverAnalysis) -> pd.DataFrame:
@@ -33,10 +32,10 @@ def _fig2(a: HandoverAnalysis) -> pd.DataFrame:
     s = a.fig2.pivot(index="condition", columns="fixation", values="std_pct").reindex(["empty", "half", "full"])
     out = pd.DataFrame({"condition": t.index})
     for col in ("Cup", "Other's Hand", "Face"):
-        out[col] = [_pm(m, sd, "{:.1f}") for m, sd in zip(t[col], s[col], strict=True)]
+        out[col] = [plus_minus(m, sd, "{:.1f}") for m, sd in zip(t[col], s[col], strict=True)]
     d = a.durations.set_index("condition").reindex(["empty", "half", "full"])
     out["handovers (paper)"] = [f"{int(n)} ({P.HANDOVERS[str(c)]})" for c, n in d["handovers"].items()]
-    out["duration (s)"] = [_pm(m, sd, "{:.2f}") for m, sd in zip(d["mean_s"], d["std_s"], strict=True)]
+    out["duration (s)"] = [plus_minus(m, sd, "{:.2f}") for m, sd in zip(d["mean_s"], d["std_s"], strict=True)]
     return out
 
 
@@ -46,13 +45,6 @@ def _per_action(a: HandoverAnalysis) -> pd.DataFrame:
     cols = [c for c in ("handover", "pick_and_place", "reception") if c in wide.columns]
     out: pd.DataFrame = wide.reindex(order)[cols].reset_index()
     return out
-
-
-def _pm(mean: float, std: float, fmt: str) -> str:
-    """``mean ± std``; the mean alone for one handover (no std), a dash for none."""
-    if not math.isfinite(mean):
-        return "–"
-    return f"{fmt.format(mean)} ± {fmt.format(std)}" if math.isfinite(std) else fmt.format(mean)
 
 
 def _counts(a: HandoverAnalysis) -> list[tuple[str, str]]:

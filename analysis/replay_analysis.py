@@ -23,7 +23,7 @@ from gazelog.analysis.finding import Finding
 from gazelog.analysis.haptic_robot import HapticRobot, build_robot
 from gazelog.analysis.replay import TrialRun, read_replay_trials, run_replay, session_scene
 from gazelog.analysis.replay_sim import SimSummary, simulate_runs
-from gazelog.atomic import moved_outputs, staged_folder
+from gazelog.atomic import moved_outputs, staged_folder, write_csv
 from gazelog.errors import InvalidDataError, UsageError
 from gazelog.formats.reader import DatasetReader
 from gazelog.parallel import Progress, no_progress
@@ -97,10 +97,6 @@ def _decided(found: list[Finding], results: pd.DataFrame) -> list[Finding]:
     return [f.undecided(why) for f in found]
 
 
-def _csv(frame: pd.DataFrame, path: Path) -> Path:
-    frame.to_csv(path, index=False, float_format="%.6g")
-    return path
-
 
 def render_setup(robot: HapticRobot, out: Path) -> Path | None:
     """A picture of the setup (the UR5 holding the prop at the last target), or None without OpenGL."""
@@ -136,7 +132,7 @@ def analyze(
     files: dict[str, Path] = {}
     if robot_mode == "sim":
         frame, sim = simulate_runs(robot, runs, progress=lambda k, n: progress("simulate the UR5", k, n))
-        files["sim"] = _csv(frame, out / "sim_tracking.csv")
+        files["sim"] = write_csv(frame, out / "sim_tracking.csv")
     has_example = bool(((results["start"] == "P1") & (results["desired"] == "P16")).any())
     t1 = S.table_1(results) if has_example else None
     tables = {
@@ -152,9 +148,9 @@ def analyze(
     if t1 is not None:
         tables["table_1"] = t1
     for name, frame in tables.items():
-        files[name] = _csv(frame, out / f"{name}.csv")
+        files[name] = write_csv(frame, out / f"{name}.csv")
     found = _decided(S.findings(results), results)
-    files["findings"] = _csv(
+    files["findings"] = write_csv(
         pd.DataFrame([{"key": f.key, "paper": f.statement, "holds": f.holds, "ours": f.detail} for f in found]),
         out / "findings.csv",
     )

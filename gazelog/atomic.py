@@ -39,6 +39,11 @@ def write_text(path: str | Path, text: str) -> Path:
     return path
 
 
+def write_csv(frame: Any, path: str | Path) -> Path:
+    """A pandas table as CSV (no index, floats to 6 significant digits), atomically."""
+    return write_text(path, frame.to_csv(index=False, float_format="%.6g"))
+
+
 def save_figure(fig: Any, path: str | Path, **savefig: Any) -> Path:
     """``fig.savefig(path, **savefig)`` atomically (the format from the suffix); returns the path."""
     path = Path(path)

@@ -325,6 +325,14 @@ def write_report(
 MARKS = {True: "✓", False: "✗", None: "–"}
 
 
+def plus_minus(mean: float, std: float, fmt: str) -> str:
+    """``mean ± std`` in ``fmt``; the mean alone when the std is undefined (one value), a dash
+    when the mean is."""
+    if not math.isfinite(mean):
+        return "–"
+    return f"{fmt.format(mean)} ± {fmt.format(std)}" if math.isfinite(std) else fmt.format(mean)
+
+
 def markdown_table(frame: pd.DataFrame, floats: str = "{:.1f}") -> str:
     """``frame`` as a GitHub markdown table (for the ``summary.md`` beside a report): floats in
     ``floats``, NaN and None as "–", booleans as ✓ / ✗."""
